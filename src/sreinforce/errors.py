@@ -1,0 +1,5 @@
+"""User-facing errors: the CLI prints their message on one line and exits with code 2."""
+
+
+class UserError(ValueError):
+    """A mistake the user can fix (bad flag, unknown environment, invalid run directory)."""
