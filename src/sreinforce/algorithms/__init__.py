@@ -1,0 +1,15 @@
+"""Training algorithms: REINFORCE (baseline) and S-REINFORCE (Algorithm 1 of the paper)."""
+
+from __future__ import annotations
+
+
+def registry() -> dict[str, type]:
+    """algo name -> agent class."""
+    from sreinforce.algorithms.reinforce import Reinforce
+    agents: dict[str, type] = {"reinforce": Reinforce}
+    try:
+        from sreinforce.algorithms.s_reinforce import SReinforce
+    except ImportError:  # S-REINFORCE not built yet
+        return agents
+    agents["s-reinforce"] = SReinforce
+    return agents

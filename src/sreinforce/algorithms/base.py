@@ -1,0 +1,278 @@
+"""The training loop shared by REINFORCE and S-REINFORCE, and the SB3-shaped agent API.
+
+One loop, three hooks: ``_sampler(E)`` picks the policy that samples episode E, ``_loss``
+turns the trajectory into a loss, ``_after_update(E, traj)`` runs after the optimizer step.
+REINFORCE uses the defaults; S-REINFORCE (s_reinforce.py) overrides them with Algorithm 1.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections import deque
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from sreinforce import __version__
+from sreinforce.algorithms.losses import mc_loss, normalize, returns_to_go
+from sreinforce.algorithms.rollout import (Trajectory, episode_rng, episode_seed, evaluate,
+                                           rollout)
+from sreinforce.config import Config, from_preset
+from sreinforce.envs import make_env, space_info
+from sreinforce.errors import UserError
+from sreinforce.policies.nn import PolicyNet
+from sreinforce.runio import (FORMAT_VERSION, METRICS_COLUMNS, TIMING_COLUMNS, CsvLog,
+                              read_json, write_json)
+
+FINAL_WINDOW = 50  # final_return = mean of the last 50 training returns
+
+
+class Agent:
+    """Base agent. ``learn`` may be called repeatedly: the episode counter continues (like
+    SB3's ``reset_num_timesteps=False``), so the second call trains episodes E+1..E+N."""
+
+    algo = "reinforce"
+
+    def __init__(self, env: str = "CartPole-v0", seed: int = 0, *, config: Config | None = None,
+                 **kwargs: Any) -> None:
+        if config is None:
+            config = Config(env=env, seed=seed, algo=self.algo, **kwargs)
+        self.config = config.replace(algo=self.algo).validate()
+        torch.set_num_threads(self.config.torch_threads)
+        self.env = self._make_env()
+        self.space = space_info(self.env)
+        torch.manual_seed(self.config.seed)
+        n_out = self.space["n_actions"] if self.space["discrete"] else self.space["act_dim"]
+        self.net = PolicyNet(self.space["obs_dim"], tuple(self.config.hidden),
+                             self.config.activation, self.space["discrete"], n_out,
+                             self.config.gaussian_head)
+        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=self.config.lr)
+        self.episode = 0
+        self.returns: list[float] = []
+        self.wall_seconds = 0.0
+
+    # --- construction -----------------------------------------------------------------
+    @classmethod
+    def from_preset(cls, name: str, **overrides: Any) -> Agent:
+        return cls(config=from_preset(name, algo=cls.algo, **overrides))
+
+    def _make_env(self, render_mode: str | None = None):
+        c = self.config
+        kwargs = dict(c.env_kwargs)
+        if c.max_episode_steps:
+            kwargs["max_episode_steps"] = c.max_episode_steps
+        return make_env(c.env, env_kwargs=kwargs, render_mode=render_mode)
+
+    # --- the three hooks ----------------------------------------------------------------
+    def _sampler(self, episode: int) -> tuple[str, Any]:
+        return "nn", self.net.numpy_policy()
+
+    def _loss(self, traj: Trajectory, g: torch.Tensor, sampler: str
+              ) -> tuple[torch.Tensor, dict[str, float]]:
+        obs = torch.from_numpy(traj.obs)
+        logp = self.net.log_prob(obs, torch.as_tensor(traj.actions, dtype=self._act_dtype()))
+        return mc_loss(logp, g), {}
+
+    def _after_update(self, episode: int, traj: Trajectory) -> None:
+        return None
+
+    def _act_dtype(self) -> torch.dtype:
+        return torch.int64 if self.space["discrete"] else torch.float32
+
+    # --- training -------------------------------------------------------------------------
+    def train_episode(self, episode: int) -> dict[str, Any]:
+        """Algorithm 1's body for episode ``episode``: sample, G_t, loss, step, hooks."""
+        c = self.config
+        t0 = time.perf_counter()
+        sampler, policy = self._sampler(episode)
+        traj = rollout(self.env, policy, episode_seed(c.seed, episode),
+                       episode_rng(c.seed, episode), where=f"training episode {episode}")
+        t1 = time.perf_counter()
+        g = returns_to_go(traj.rewards, c.gamma)
+        if c.normalize_returns:
+            g = normalize(g)
+        loss, stats = self._loss(traj, torch.from_numpy(g).float(), sampler)
+        self.optimizer.zero_grad()
+        loss.backward()
+        self.optimizer.step()
+        t2 = time.perf_counter()
+        sr_wait = self._after_update(episode, traj) or 0.0
+        t3 = time.perf_counter()
+        row = {"episode": episode, "return": traj.ret, "length": traj.length,
+               "loss": float(loss.item()), "sampler": sampler, **stats}
+        timing = {"episode": episode, "wall_seconds": t3 - t0,
+                  "steps_per_second": traj.length / max(t3 - t0, 1e-9),
+                  "rollout_seconds": t1 - t0, "update_seconds": t2 - t1,
+                  "sr_wait_seconds": sr_wait}
+        return {"row": row, "timing": timing}
+
+    def learn(self, episodes: int | None = None, out: str | Path | None = None,
+              progress: bool = True, force: bool = False) -> Agent:
+        """Train ``episodes`` more episodes (default: the config's); write a run dir to ``out``."""
+        n = self.config.episodes if episodes is None else int(episodes)
+        if n <= 0:
+            raise UserError(f"episodes must be > 0, got {n}")
+        out_dir = Path(out) if out is not None else None
+        metrics = timing = None
+        if out_dir is not None:
+            self._prepare_out(out_dir, force)
+            metrics = CsvLog(out_dir / "metrics.csv", METRICS_COLUMNS)
+            timing = CsvLog(out_dir / "timing.csv", TIMING_COLUMNS)
+        start = time.perf_counter()
+        first, last = self.episode + 1, self.episode + n
+        window: deque[float] = deque(maxlen=FINAL_WINDOW)
+        window.extend(self.returns[-FINAL_WINDOW:])
+        try:
+            with _Progress(n, enabled=progress) as bar:
+                for episode in range(first, last + 1):
+                    result = self.train_episode(episode)
+                    self.episode = episode
+                    self.returns.append(result["row"]["return"])
+                    window.append(result["row"]["return"])
+                    if metrics is not None:
+                        metrics.write(result["row"])
+                        timing.write(result["timing"])
+                    bar.update(episode, float(np.mean(window)),
+                               result["timing"]["steps_per_second"])
+            self._finish_training()
+        finally:
+            if metrics is not None:
+                metrics.close()
+                timing.close()
+        self.wall_seconds += time.perf_counter() - start
+        if out_dir is not None:
+            self.save(out_dir)
+            write_json(out_dir / "summary.json", self.summary())
+        return self
+
+    def _finish_training(self) -> None:
+        return None
+
+    def _prepare_out(self, out_dir: Path, force: bool) -> None:
+        """A fresh directory, or this agent's own run continuing; never overwrite another run."""
+        config_path = out_dir / "config.json"
+        if config_path.exists() and not force and self.episode == 0:
+            raise UserError(f"'{out_dir}' already holds a run: pass --force to overwrite it "
+                            "or choose another --out")
+        out_dir.mkdir(parents=True, exist_ok=True)
+        if force and self.episode == 0:
+            for name in ("metrics.csv", "timing.csv", "summary.json", "sr_fits.csv"):
+                (out_dir / name).unlink(missing_ok=True)
+        (out_dir / "summary.json").unlink(missing_ok=True)
+        write_json(config_path, self.config_record())
+
+    def config_record(self) -> dict[str, Any]:
+        return {"format_version": FORMAT_VERSION, "sreinforce_version": __version__,
+                "config": self.config.to_dict(), "space": self.space,
+                "torch_version": torch.__version__}
+
+    # --- results ----------------------------------------------------------------------------
+    def policy(self, kind: str = "nn") -> Any:
+        """The rollout policy ``kind`` ('nn'; S-REINFORCE adds 'symbolic')."""
+        if kind != "nn":
+            raise UserError(f"this run has no '{kind}' policy (it was trained with {self.algo})")
+        return self.net.numpy_policy()
+
+    def evaluate(self, episodes: int | None = None, greedy: bool = False,
+                 policy: Any = None, seed: int | None = None) -> dict[str, Any]:
+        """Mean/std return over fresh episodes (env seeds 10000+i), sampling or greedy."""
+        n = self.config.eval_episodes if episodes is None else episodes
+        return evaluate(self.env, policy or self.policy("nn"), n, greedy,
+                        seed=self.config.seed if seed is None else seed)
+
+    def summary(self) -> dict[str, Any]:
+        c = self.config
+        tail = self.returns[-FINAL_WINDOW:]
+        return {"format_version": FORMAT_VERSION, "algo": self.algo, "env": c.env,
+                "preset": c.preset, "seed": c.seed, "episodes": self.episode,
+                "final_return": float(np.mean(tail)) if tail else None,
+                "nn_eval": self.evaluate(greedy=False),
+                "nn_eval_greedy": self.evaluate(greedy=True),
+                "wall_seconds": self.wall_seconds}
+
+    def predict(self, obs: np.ndarray, deterministic: bool = True,
+                rng: np.random.Generator | None = None) -> Any:
+        """Action for one observation: argmax / mean if deterministic, else a sample."""
+        policy = self.net.numpy_policy()
+        if deterministic:
+            return policy.greedy(np.asarray(obs))
+        return policy.sample(np.asarray(obs), rng or np.random.default_rng())[0]
+
+    # --- persistence ----------------------------------------------------------------------
+    def save(self, out_dir: str | Path) -> None:
+        out_dir = Path(out_dir)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        write_json(out_dir / "config.json", self.config_record())
+        tmp = out_dir / ".model.pt.tmp"
+        torch.save(self.net.state_dict(), tmp)
+        tmp.replace(out_dir / "model.pt")
+        torch.save({"optimizer": self.optimizer.state_dict(), "episode": self.episode,
+                    "returns": self.returns}, out_dir / ".train_state.pt.tmp")
+        (out_dir / ".train_state.pt.tmp").replace(out_dir / "train_state.pt")
+
+    @classmethod
+    def load(cls, run_dir: str | Path) -> Agent:
+        """Load a run directory (config, weights, optimizer and episode counter)."""
+        run_dir = Path(run_dir)
+        config = load_config(run_dir)
+        if cls is Agent or cls.algo != config.algo:
+            from sreinforce.algorithms import registry
+            cls = registry()[config.algo]
+        agent = cls(config=config)
+        agent.net.load_state_dict(torch.load(run_dir / "model.pt", weights_only=True))
+        state_path = run_dir / "train_state.pt"
+        if state_path.exists():
+            state = torch.load(state_path, weights_only=True)
+            agent.optimizer.load_state_dict(state["optimizer"])
+            agent.episode, agent.returns = int(state["episode"]), list(state["returns"])
+        agent._load_extra(run_dir)
+        return agent
+
+    def _load_extra(self, run_dir: Path) -> None:
+        return None
+
+
+def load_config(run_dir: Path) -> Config:
+    path = Path(run_dir) / "config.json"
+    if not path.exists():
+        raise UserError(f"'{run_dir}' is not a run directory (no config.json)")
+    try:
+        record = read_json(path)
+        version = record["format_version"]
+        config = Config.from_dict(record["config"])
+    except (ValueError, KeyError, TypeError) as exc:
+        raise UserError(f"'{path}' is corrupt or incompatible: {exc}") from None
+    if version > FORMAT_VERSION:
+        raise UserError(f"'{path}' has format_version {version}, newer than this sreinforce "
+                        f"({FORMAT_VERSION}): upgrade sreinforce")
+    return config
+
+
+class _Progress:
+    """A rich progress bar on a terminal (episode, moving-average return, steps/s)."""
+
+    def __init__(self, total: int, enabled: bool) -> None:
+        self.total, self.enabled = total, enabled and sys.stderr.isatty()
+        self._bar = None
+
+    def __enter__(self) -> _Progress:
+        if self.enabled:
+            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+            self._bar = Progress(TextColumn("episode {task.completed}/{task.total}"), BarColumn(),
+                                 TextColumn("{task.fields[info]}"), TimeRemainingColumn(),
+                                 transient=True)
+            self._bar.__enter__()
+            self._task = self._bar.add_task("train", total=self.total, info="")
+        return self
+
+    def update(self, episode: int, avg: float, sps: float) -> None:
+        if self._bar is not None:
+            self._bar.update(self._task, advance=1,
+                             info=f"avg50 {avg:8.2f}  {sps:7.0f} steps/s")
+
+    def __exit__(self, *exc: Any) -> None:
+        if self._bar is not None:
+            self._bar.__exit__(*exc)

@@ -1,0 +1,181 @@
+"""Command-line front end: a thin layer over the Python API.
+
+User errors print one line, ``sreinforce: <what to do>``, and exit with code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+from sreinforce.config import PRESET_NOTES, PRESETS, Config, from_preset
+from sreinforce.errors import UserError
+
+_TUPLE_TYPES = {"hidden": int, "sr_functions": str}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line instead of usage + error
+        raise UserError(f"{message} (see 'sreinforce {self.prog.split()[-1]} --help')"
+                        if " " in self.prog else message)
+
+
+def _tuple_of(kind: type, name: str):
+    def parse(text: str) -> tuple:
+        try:
+            return tuple(kind(x) for x in text.split(",") if x.strip())
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"--{name} wants a comma-separated list of "
+                                             f"{kind.__name__}, got '{text}'") from None
+    return parse
+
+
+def _json_dict(text: str) -> dict:
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise argparse.ArgumentTypeError(f"not valid JSON ({exc.msg}): {text}") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"wants a JSON object, got {text}")
+    return value
+
+
+def add_config_flags(parser: argparse.ArgumentParser) -> None:
+    """One flag per Config field; only flags given on the command line override."""
+    for f in dataclasses.fields(Config):
+        if f.name == "preset":
+            continue
+        flag = "--" + f.name.replace("_", "-")
+        kw: dict[str, Any] = {"dest": f.name, "default": argparse.SUPPRESS,
+                              "help": f.metadata.get("help")}
+        default = f.default if f.default is not dataclasses.MISSING else None
+        if f.name in _TUPLE_TYPES:
+            kw["type"] = _tuple_of(_TUPLE_TYPES[f.name], f.name)
+        elif f.name == "env_kwargs":
+            kw["type"] = _json_dict
+        elif isinstance(default, bool):
+            kw["action"] = argparse.BooleanOptionalAction
+        elif isinstance(default, (int, float)):
+            kw["type"] = type(default)
+        parser.add_argument(flag, **kw)
+    parser.add_argument("--no-is", dest="use_is", action="store_false", default=argparse.SUPPRESS,
+                        help="distillation only: never sample from the formula (the ablation)")
+
+
+def resolve_config(args: argparse.Namespace) -> Config:
+    fields = {f.name for f in dataclasses.fields(Config)}
+    overrides = {k: v for k, v in vars(args).items() if k in fields}
+    if args.preset:
+        return from_preset(args.preset, **overrides).validate()
+    return Config(**overrides).validate()
+
+
+def _default_out(config: Config) -> Path:
+    name = config.preset or config.env.split(":")[-1]
+    base = Path("runs") / f"{name}-{config.algo}-seed{config.seed}"
+    out, i = base, 2
+    while out.exists():
+        out, i = base.with_name(f"{base.name}-{i}"), i + 1
+    return out
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from sreinforce.algorithms import registry
+
+    config = resolve_config(args)
+    agents = registry()
+    if config.algo not in agents:
+        raise UserError(f"algo '{config.algo}' is not available in this build")
+    out = Path(args.out) if args.out else _default_out(config)
+    agent = agents[config.algo](config=config)
+    agent.learn(out=out, progress=not args.quiet, force=args.force)
+    _print_summary(out)
+    return 0
+
+
+def _print_summary(out: Path) -> None:
+    summary = json.loads((out / "summary.json").read_text())
+    print(f"run directory: {out}")
+    print(f"final_return (mean of last 50 training episodes): {summary['final_return']:.2f}")
+    for key in ("nn_eval", "nn_eval_greedy", "symbolic_eval", "symbolic_eval_greedy"):
+        if key in summary:
+            e = summary[key]
+            print(f"{key}: {e['mean']:.2f} +- {e['std']:.2f} over {e['episodes']} episodes")
+    for name, formula in summary.get("expressions", {}).items():
+        print(f"{name} = {formula}")
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    args.preset = "demo"
+    return cmd_train(args)
+
+
+def cmd_presets(args: argparse.Namespace) -> int:
+    for name, values in PRESETS.items():
+        print(f"{name:12s} {values['env']:26s} hidden={','.join(map(str, values['hidden']))} "
+              f"lr={values['lr']:g} episodes={values['episodes']}  {PRESET_NOTES[name]}")
+    return 0
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from sreinforce.algorithms.base import Agent
+
+    agent = Agent.load(args.run_dir)
+    policy = agent.policy(args.policy)
+    result = agent.evaluate(args.episodes, greedy=args.greedy, policy=policy, seed=args.seed)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        mode = "greedy" if args.greedy else "sampling"
+        print(f"{args.policy} ({mode}): {result['mean']:.2f} +- {result['std']:.2f} over "
+              f"{result['episodes']} episodes")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="sreinforce", description="Interpretable RL with S-REINFORCE.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    for name, func, text in (("train", cmd_train, "train one run"),
+                             ("demo", cmd_demo, "a few-minute S-REINFORCE run on CartPole")):
+        p = sub.add_parser(name, help=text)
+        if name == "train":
+            p.add_argument("--preset", choices=sorted(PRESETS), default=None)
+        p.add_argument("--out", default=None, help="run directory (default: runs/<name>-...)")
+        p.add_argument("--force", action="store_true", help="overwrite an existing run in --out")
+        p.add_argument("--quiet", action="store_true", help="no progress bar")
+        add_config_flags(p)
+        p.set_defaults(func=func)
+
+    p = sub.add_parser("presets", help="list presets and their key settings")
+    p.set_defaults(func=cmd_presets)
+
+    p = sub.add_parser("evaluate", help="evaluate a trained run on fresh episodes")
+    p.add_argument("run_dir")
+    p.add_argument("--policy", choices=("nn", "symbolic"), default="nn")
+    p.add_argument("--greedy", action="store_true", help="argmax / mean action")
+    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--seed", type=int, default=0, help="seed of the sampling RNG")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_evaluate)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return args.func(args)
+    except UserError as exc:
+        print(f"sreinforce: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("sreinforce: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,185 @@
+"""One dataclass holds every hyperparameter; presets are the paper's Table 1.
+
+Names follow the paper where it names things: ``sr_start`` is E_tf, ``sr_every`` is E_delta,
+``is_stop`` is E_ts and ``episodes`` is E_max. Choices the paper leaves open are marked
+"(not in the paper)" in the field's help and listed once in docs/choices.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+from sreinforce.errors import UserError
+
+ALGOS = ("reinforce", "s-reinforce")
+ACTIVATIONS = ("tanh", "relu", "elu")
+
+
+def _help(text: str, **kw: Any) -> Any:
+    return field(metadata={"help": text}, **kw)
+
+
+@dataclass
+class Config:
+    """Resolved configuration of one run; every field is a CLI flag (``--field-name``)."""
+
+    env: str = _help("gymnasium id, or module:id to import a module that registers it",
+                     default="CartPole-v0")
+    env_kwargs: dict = _help("JSON keyword arguments for gymnasium.make", default_factory=dict)
+    preset: str | None = _help("preset this config started from", default=None)
+    algo: str = _help("reinforce or s-reinforce", default="reinforce")
+    seed: int = _help("master seed: every RNG of the run derives from it", default=0)
+    episodes: int = _help("number of training episodes (E_max)", default=2000)
+    gamma: float = _help("discount factor (not in the paper)", default=0.99)
+    lr: float = _help("Adam learning rate", default=3e-4)
+    hidden: tuple = _help("hidden layer sizes, e.g. 128,128", default=(128,))
+    activation: str = _help("hidden activation: tanh, relu or elu", default="tanh")
+    gaussian_head: str = _help(
+        "Gaussian policies: 'shared' trunk with separate mean and log-std layers (Table 1's "
+        "footnote) or 'separate' networks for mean and std (the text's 'two NNs')",
+        default="shared")
+    normalize_returns: bool = _help("standardise G_t within each episode before the loss",
+                                    default=False)
+    max_episode_steps: int = _help("episode step limit; 0 keeps the environment's own",
+                                   default=0)
+    torch_threads: int = _help("torch intra-op threads, fixed so results do not depend on the "
+                               "process that runs them", default=1)
+    eval_episodes: int = _help("fresh episodes (env seeds 10000+i) for the final evaluation",
+                               default=100)
+    # --- symbolic regression and importance sampling (S-REINFORCE only) ---
+    sr_start: int = _help("first SR fit episode (E_tf)", default=400)
+    sr_every: int = _help("SR fit and IS period in episodes (E_delta)", default=10)
+    is_start: int = _help("first episode of the IS window", default=500)
+    is_stop: int = _help("last episode of the IS window (E_ts)", default=1800)
+    use_is: bool = _help("sample IS episodes from the formula; off = distillation only",
+                         default=True)
+    sr_backend: str = _help("symbolic regression engine: operon or gplearn", default="operon")
+    sr_budget: str = _help("'paper': full GP run at every fit; 'fast': warm-started refits",
+                           default="fast")
+    sr_population: int = _help("GP population_size", default=2000)
+    sr_generations: int = _help("GP generations per full fit (not in the paper)", default=20)
+    sr_warm_generations: int = _help("generations of a warm-started refit (sr_budget=fast)",
+                                     default=3)
+    sr_tournament: int = _help("GP tournament_size", default=20)
+    sr_p_crossover: float = _help("GP p_crossover", default=0.7)
+    sr_p_subtree: float = _help("GP p_subtree_mutation", default=0.1)
+    sr_p_hoist: float = _help("GP p_hoist_mutation", default=0.05)
+    sr_p_point: float = _help("GP p_point_mutation", default=0.1)
+    sr_parsimony: float = _help("GP parsimony_coefficient (not in the paper for control tasks)",
+                                default=0.001)
+    sr_functions: tuple = _help("GP basis functions", default=("add", "sub", "mul", "div", "inv",
+                                                                "cos"))
+    sr_max_length: int = _help("largest formula, in nodes", default=30)
+    sr_window: int = _help("fit on the states of the last N trajectories (paper: 1)", default=1)
+    sr_sync: bool = _help("fit SR in line instead of in a background worker", default=False)
+    discrete_outputs: str = _help("'remainder': K-1 SRs, last action = 1 - sum (paper); 'all': "
+                                  "K SRs, normalised", default="remainder")
+    prob_rule: str = _help("formula probabilities: 'clip' to [prob_eps, 1] and renormalise, or "
+                           "'paper': 0.5 where negative, then renormalise", default="clip")
+    prob_eps: float = _help("floor of a symbolic probability", default=1e-3)
+    std_floor: float = _help("floor of a symbolic Gaussian std (paper: max(0.01, .))",
+                             default=0.01)
+    is_clip: float = _help("clip IS ratios to at most this; 0 = no clipping (faithful)",
+                           default=10.0)
+
+    def validate(self) -> Config:
+        """Raise UserError naming the first bad value."""
+        checks = [
+            (self.algo in ALGOS, f"algo must be one of {', '.join(ALGOS)}, got '{self.algo}'"),
+            (self.episodes > 0, f"episodes must be > 0, got {self.episodes}"),
+            (self.lr > 0, f"lr must be > 0, got {self.lr}"),
+            (0 < self.gamma <= 1, f"gamma must be in (0, 1], got {self.gamma}"),
+            (len(self.hidden) > 0 and all(h > 0 for h in self.hidden),
+             f"hidden sizes must be positive, got {','.join(map(str, self.hidden))}"),
+            (self.activation in ACTIVATIONS,
+             f"activation must be one of {', '.join(ACTIVATIONS)}, got '{self.activation}'"),
+            (self.gaussian_head in ("shared", "separate"),
+             f"gaussian_head must be shared or separate, got '{self.gaussian_head}'"),
+            (self.max_episode_steps >= 0, "max_episode_steps must be >= 0"),
+            (self.torch_threads >= 1, "torch_threads must be >= 1"),
+            (self.eval_episodes >= 0, "eval_episodes must be >= 0"),
+            (self.sr_every > 0, f"sr_every must be > 0, got {self.sr_every}"),
+            (self.sr_start > 0, f"sr_start must be > 0, got {self.sr_start}"),
+            (self.is_start >= self.sr_start,
+             f"is_start ({self.is_start}) must be >= sr_start ({self.sr_start}): "
+             "IS needs a fitted formula"),
+            (self.is_stop >= self.is_start,
+             f"is_stop ({self.is_stop}) must be >= is_start ({self.is_start})"),
+            (self.sr_backend in ("operon", "gplearn"),
+             f"sr_backend must be operon or gplearn, got '{self.sr_backend}'"),
+            (self.sr_budget in ("paper", "fast"),
+             f"sr_budget must be paper or fast, got '{self.sr_budget}'"),
+            (self.sr_population >= 2, "sr_population must be >= 2"),
+            (self.sr_generations >= 1, "sr_generations must be >= 1"),
+            (self.sr_warm_generations >= 1, "sr_warm_generations must be >= 1"),
+            (self.sr_window >= 1, "sr_window must be >= 1"),
+            (self.discrete_outputs in ("remainder", "all"),
+             "discrete_outputs must be remainder or all"),
+            (self.prob_rule in ("clip", "paper"), "prob_rule must be clip or paper"),
+            (0 < self.prob_eps < 0.5, "prob_eps must be in (0, 0.5)"),
+            (self.std_floor > 0, "std_floor must be > 0"),
+            (self.is_clip >= 0, "is_clip must be >= 0 (0 = no clipping)"),
+        ]
+        for ok, message in checks:
+            if not ok:
+                raise UserError(message)
+        return self
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        for key, value in d.items():
+            if isinstance(value, tuple):
+                d[key] = list(value)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> Config:
+        names = {f.name: f for f in fields(cls)}
+        unknown = sorted(set(d) - set(names))
+        if unknown:
+            raise UserError(f"unknown config field(s): {', '.join(unknown)}")
+        values = {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}
+        return cls(**values)
+
+    def replace(self, **changes: Any) -> Config:
+        return dataclasses.replace(self, **changes)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2, sort_keys=True)
+
+
+_CONTROL_SR = dict(sr_population=2000, sr_tournament=20, sr_p_crossover=0.7, sr_p_subtree=0.1,
+                   sr_p_hoist=0.05, sr_p_point=0.1, sr_start=400, sr_every=10, is_start=500,
+                   is_stop=1800, episodes=2000, gamma=0.99, activation="tanh")
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "cartpole": dict(_CONTROL_SR, env="CartPole-v0", hidden=(128,), lr=3e-4,
+                     sr_functions=("add", "sub", "mul", "div", "inv", "cos")),
+    "acrobot": dict(_CONTROL_SR, env="Acrobot-v1", hidden=(128, 128), lr=5e-4, sr_tournament=50,
+                    sr_functions=("add", "sub", "mul", "div", "inv", "cos")),
+    "lunarlander": dict(_CONTROL_SR, env="LunarLanderContinuous-v3", hidden=(128, 128), lr=5e-4,
+                        sr_functions=("add", "sub", "mul", "div", "min", "max")),
+    # A few-minute S-REINFORCE run on CartPole with the schedule scaled down (make demo).
+    "demo": dict(_CONTROL_SR, env="CartPole-v0", hidden=(128,), lr=3e-3, algo="s-reinforce",
+                 episodes=400, sr_start=100, is_start=150, is_stop=350, eval_episodes=20,
+                 sr_population=500, sr_functions=("add", "sub", "mul", "div", "inv", "cos")),
+}
+
+PRESET_NOTES = {
+    "cartpole": "Table 1: CartPole-v0, FC-128 tanh, lr 3e-4",
+    "acrobot": "Table 1: Acrobot-v1, 2x FC-128 tanh, lr 5e-4, tournament 50",
+    "lunarlander": "Table 1: LunarLanderContinuous-v3 (v2 is gone), 2x FC-128 tanh, Gaussian, "
+                   "lr 5e-4, basis with min/max",
+    "demo": "make demo: S-REINFORCE on CartPole-v0, 400 episodes, schedule scaled down",
+}
+
+
+def from_preset(name: str, **overrides: Any) -> Config:
+    if name not in PRESETS:
+        raise UserError(f"unknown preset '{name}' (choose from {', '.join(PRESETS)})")
+    values = dict(PRESETS[name], preset=name)
+    values.update(overrides)
+    return Config.from_dict(values)

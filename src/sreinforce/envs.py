@@ -1,0 +1,100 @@
+"""Environment construction: any gymnasium id with a Discrete or 1-D Box action space."""
+
+from __future__ import annotations
+
+import difflib
+import importlib
+import re
+import warnings
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from sreinforce.errors import UserError
+
+# Narrow filters: by message, never a blanket DeprecationWarning filter.
+_WARNING_FILTERS = (
+    r".*The environment .* is out of date.*",
+    r".*builtin type Swig.* has no __module__ attribute.*",
+    r".*builtin type swigvarlink has no __module__ attribute.*",
+)
+
+
+def quiet_env_warnings() -> None:
+    """Silence gymnasium's version nags and box2d's SWIG import warnings, by message only."""
+    for pattern in _WARNING_FILTERS:
+        warnings.filterwarnings("ignore", message=pattern)
+
+
+def _import_module_of(env_id: str) -> str:
+    """``my_pkg.envs:MyEnv-v0`` imports ``my_pkg.envs`` (which registers the id) and returns the id."""
+    if ":" not in env_id:
+        return env_id
+    module, _, name = env_id.partition(":")
+    try:
+        importlib.import_module(module)
+    except ImportError as exc:
+        raise UserError(f"cannot import module '{module}' for environment '{env_id}': {exc}") from None
+    return name
+
+
+def make_env(env_id: str, seed: int | None = None, env_kwargs: dict[str, Any] | None = None,
+             render_mode: str | None = None) -> gym.Env:
+    """Make and check a gymnasium environment.
+
+    Raises ``UserError`` for unknown ids (with a close-match suggestion) and for spaces the
+    policies cannot handle. ``seed`` seeds ``reset`` and the action space.
+    """
+    quiet_env_warnings()
+    name = _import_module_of(env_id)
+    if name not in gym.registry:
+        match = difflib.get_close_matches(name, list(gym.registry), n=1)
+        hint = f" (did you mean {match[0]}?)" if match else ""
+        if re.fullmatch(r"LunarLanderContinuous-v[012]", name):
+            hint = " (gymnasium 1.x has LunarLanderContinuous-v3)"
+        raise UserError(f"unknown environment '{name}'{hint}")
+    try:
+        env = gym.make(name, disable_env_checker=True, render_mode=render_mode,
+                       **(env_kwargs or {}))
+    except TypeError as exc:
+        raise UserError(f"bad --env-kwargs for '{name}': {exc}") from None
+    except gym.error.Error as exc:
+        raise UserError(f"cannot make environment '{name}': {exc}") from None
+    check_spaces(env, name)
+    if seed is not None:
+        env.reset(seed=seed)
+        env.action_space.seed(seed)
+    return env
+
+
+def check_spaces(env: gym.Env, name: str) -> None:
+    """Accept a flat Box observation and a Discrete or 1-D Box action space."""
+    obs, act = env.observation_space, env.action_space
+    if not (isinstance(obs, gym.spaces.Box) and len(obs.shape) == 1):
+        raise UserError(
+            f"environment '{name}' has observation space {obs}: only flat (1-D) Box observations "
+            "are supported; wrap it with gymnasium.wrappers.FlattenObservation")
+    if isinstance(act, gym.spaces.Discrete):
+        if act.start != 0:
+            raise UserError(f"environment '{name}' has Discrete(start={act.start}): only start=0")
+        return
+    if isinstance(act, gym.spaces.Box) and len(act.shape) == 1:
+        if not (np.all(np.isfinite(act.low)) and np.all(np.isfinite(act.high))):
+            raise UserError(f"environment '{name}' has an unbounded Box action space {act}")
+        return
+    raise UserError(
+        f"environment '{name}' has action space {act}: only Discrete and 1-D Box are supported")
+
+
+def space_info(env: gym.Env) -> dict[str, Any]:
+    """Sizes the policies need: obs_dim, and n_actions (Discrete) or act_dim + bounds (Box)."""
+    act = env.action_space
+    info: dict[str, Any] = {"obs_dim": int(env.observation_space.shape[0])}
+    if isinstance(act, gym.spaces.Discrete):
+        info.update(discrete=True, n_actions=int(act.n))
+    else:
+        info.update(discrete=False, act_dim=int(act.shape[0]),
+                    low=act.low.astype(np.float64).tolist(),
+                    high=act.high.astype(np.float64).tolist())
+    return info

@@ -1,0 +1,1 @@
+"""Policies: the torch network (nn) and the numpy-only formula policy (symbolic)."""

@@ -1,0 +1,145 @@
+"""Neural policies: an MLP trunk with a categorical (softmax) or Gaussian head.
+
+Training samples an episode with :class:`NumpyPolicy`, a no-grad numpy copy of the network's
+weights taken at the start of the episode, and then recomputes the log-probabilities of the
+whole episode in one batched torch forward pass for the update. Gaussian actions are clipped to
+the action space's bounds only when sent to the environment; log-probabilities (and so the
+gradient) use the unclipped sample.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
+_TORCH_ACT = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}
+
+
+def _np_act(name: str):
+    if name == "tanh":
+        return np.tanh
+    if name == "relu":
+        return lambda x: np.maximum(x, 0)
+    return lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0)))
+
+
+def _mlp(sizes: list[int], activation: str) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    for n_in, n_out in zip(sizes[:-1], sizes[1:]):
+        layers += [nn.Linear(n_in, n_out), _TORCH_ACT[activation]()]
+    return nn.Sequential(*layers)
+
+
+class PolicyNet(nn.Module):
+    """pi_theta(a|s). Discrete: logits over ``n_actions``. Continuous: mean and log-std.
+
+    ``gaussian_head='shared'`` uses one trunk with separate mean and log-std output layers
+    (Table 1's footnote); ``'separate'`` gives the std its own trunk (the paper's "two NNs").
+    """
+
+    def __init__(self, obs_dim: int, hidden: tuple[int, ...], activation: str, discrete: bool,
+                 n_out: int, gaussian_head: str = "shared") -> None:
+        super().__init__()
+        self.discrete, self.activation = discrete, activation
+        sizes = [obs_dim, *hidden]
+        self.trunk = _mlp(sizes, activation)
+        self.head = nn.Linear(hidden[-1], n_out)
+        self.std_trunk: nn.Module | None = None
+        self.std_head: nn.Linear | None = None
+        if not discrete:
+            if gaussian_head == "separate":
+                self.std_trunk = _mlp(sizes, activation)
+            self.std_head = nn.Linear(hidden[-1], n_out)
+
+    def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Logits (discrete) or (mean, log_std) (continuous)."""
+        h = self.trunk(obs)
+        out = self.head(h)
+        if self.discrete:
+            return out, None
+        h_std = h if self.std_trunk is None else self.std_trunk(obs)
+        log_std = self.std_head(h_std).clamp(LOG_STD_MIN, LOG_STD_MAX)
+        return out, log_std
+
+    def log_prob(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+        """log pi_theta(a_t|s_t) for a batch, shape (T,)."""
+        out, log_std = self(obs)
+        if self.discrete:
+            return torch.log_softmax(out, dim=-1).gather(1, actions.long().view(-1, 1)).squeeze(1)
+        z = (actions - out) / log_std.exp()
+        return (-0.5 * z.pow(2) - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
+
+    def probs(self, obs: torch.Tensor) -> torch.Tensor:
+        """Discrete action probabilities, shape (T, K)."""
+        return torch.softmax(self(obs)[0], dim=-1)
+
+    def numpy_policy(self) -> NumpyPolicy:
+        return NumpyPolicy(self)
+
+
+def _layers(seq: nn.Module | None) -> list[tuple[np.ndarray, np.ndarray]]:
+    if seq is None:
+        return []
+    return [(m.weight.detach().numpy().copy(), m.bias.detach().numpy().copy())
+            for m in seq.modules() if isinstance(m, nn.Linear)]
+
+
+class NumpyPolicy:
+    """A frozen numpy copy of a :class:`PolicyNet` for fast no-grad rollouts (float32)."""
+
+    def __init__(self, net: PolicyNet) -> None:
+        self.discrete = net.discrete
+        self._act = _np_act(net.activation)
+        self.trunk = _layers(net.trunk)
+        (self.head,) = _layers(nn.Sequential(net.head))
+        self.std_trunk = _layers(net.std_trunk)
+        self.std_head = _layers(nn.Sequential(net.std_head))[0] if net.std_head else None
+
+    def _run(self, layers, x: np.ndarray) -> np.ndarray:
+        for w, b in layers:
+            x = self._act(w @ x + b)
+        return x
+
+    def params(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+        """Probabilities (discrete) or (mean, std) (continuous) for one observation."""
+        x = np.asarray(obs, dtype=np.float32)
+        h = self._run(self.trunk, x)
+        w, b = self.head
+        out = w @ h + b
+        if self.discrete:
+            e = np.exp(out - out.max())
+            return e / e.sum(), None
+        h_std = h if not self.std_trunk else self._run(self.std_trunk, x)
+        w, b = self.std_head
+        log_std = np.clip(w @ h_std + b, LOG_STD_MIN, LOG_STD_MAX)
+        return out, np.exp(log_std)
+
+    def sample(self, obs: np.ndarray, rng: np.random.Generator) -> tuple[Any, float]:
+        """(action, log-prob of that action)."""
+        p, std = self.params(obs)
+        if self.discrete:
+            return sample_categorical(p, rng)
+        return sample_gaussian(p.astype(np.float64), std.astype(np.float64), rng)
+
+    def greedy(self, obs: np.ndarray) -> Any:
+        p, _ = self.params(obs)
+        return int(np.argmax(p)) if self.discrete else p.astype(np.float64)
+
+
+def sample_categorical(p: np.ndarray, rng: np.random.Generator) -> tuple[int, float]:
+    """Inverse-CDF draw from probabilities ``p`` (need not sum exactly to 1)."""
+    c = np.cumsum(p, dtype=np.float64)
+    a = min(int(np.searchsorted(c, rng.random() * c[-1], side="right")), len(p) - 1)
+    return a, math.log(max(float(p[a]) / c[-1], 1e-300))
+
+
+def sample_gaussian(mean: np.ndarray, std: np.ndarray,
+                    rng: np.random.Generator) -> tuple[np.ndarray, float]:
+    z = rng.standard_normal(mean.shape[0])
+    a = mean + std * z
+    return a, float(np.sum(-0.5 * z * z - np.log(std)) - 0.5 * math.log(2 * math.pi) * len(z))

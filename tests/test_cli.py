@@ -1,0 +1,58 @@
+import json
+import subprocess
+import sys
+
+import pytest
+
+from sreinforce.cli import main
+from sreinforce.envs import make_env
+from sreinforce.errors import UserError
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["train", "--env", "CartPol-v0"], "unknown environment 'CartPol-v0' (did you mean CartPole-v0?)"),
+    (["train", "--lr", "-1"], "lr must be > 0"),
+    (["train", "--episodes", "0"], "episodes must be > 0"),
+    (["train", "--lr", "abc"], "invalid float value"),
+    (["train", "--hidden", "a,b"], "comma-separated list of int"),
+    (["train", "--env-kwargs", "{bad"], "not valid JSON"),
+    (["train", "--preset", "nope"], "invalid choice"),
+    (["train", "--sr-every", "0"], "sr_every must be > 0"),
+    (["train", "--sr-start", "500", "--is-start", "400"], "is_start (400) must be >= sr_start"),
+    (["train", "--env", "CarRacing-v3"], "only flat (1-D) Box observations"),
+    (["train", "--env", "nosuchmodule:X-v0"], "cannot import module 'nosuchmodule'"),
+    (["evaluate", "/nonexistent"], "is not a run directory"),
+])
+def test_user_errors_are_one_line_exit_2(argv, needle, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("sreinforce: ")
+    assert needle in err
+
+
+def test_cli_train_writes_run_dir_and_refuses_to_overwrite(tmp_path, capsys):
+    out = tmp_path / "run"
+    args = ["train", "--preset", "cartpole", "--episodes", "20", "--eval-episodes", "2",
+            "--out", str(out), "--quiet", "--hidden", "32", "--gamma", "0.98"]
+    assert main(args) == 0
+    cfg = json.loads((out / "config.json").read_text())["config"]
+    assert cfg["hidden"] == [32] and cfg["gamma"] == 0.98 and cfg["preset"] == "cartpole"
+    before = (out / "metrics.csv").read_bytes()
+    assert main(args) == 2
+    assert "already holds a run" in capsys.readouterr().err
+    assert (out / "metrics.csv").read_bytes() == before
+    assert main(args + ["--force"]) == 0
+    assert (out / "metrics.csv").read_bytes() == before  # same seed, same bytes
+
+
+def test_env_kwargs_and_unsupported_action_space():
+    env = make_env("LunarLander-v3", env_kwargs={"continuous": True})
+    assert env.action_space.shape == (2,)
+    with pytest.raises(UserError, match="bad --env-kwargs"):
+        make_env("CartPole-v0", env_kwargs={"nope": 1})
+
+
+def test_console_script_runs():
+    r = subprocess.run([sys.executable, "-m", "sreinforce.cli", "presets"], capture_output=True,
+                       text=True)
+    assert r.returncode == 0 and "cartpole" in r.stdout and "LunarLanderContinuous-v3" in r.stdout

@@ -1,0 +1,86 @@
+import json
+import numpy as np
+import torch
+
+from sreinforce.algorithms.losses import returns_to_go
+from sreinforce.algorithms.reinforce import Reinforce
+from sreinforce.algorithms.rollout import episode_rng, episode_seed, evaluate, rollout
+
+
+def test_batched_gradient_equals_step_by_step_autograd():
+    agent = Reinforce("CartPole-v0", seed=3, lr=1e-3)
+    traj = rollout(agent.env, agent.net.numpy_policy(), episode_seed(3, 1), episode_rng(3, 1))
+    g = torch.from_numpy(returns_to_go(traj.rewards, 0.99)).float()
+    # batched, as the trainer does it
+    agent.net.zero_grad()
+    logp = agent.net.log_prob(torch.from_numpy(traj.obs), torch.from_numpy(traj.actions))
+    (-(logp * g).sum()).backward()
+    batched = [p.grad.clone() for p in agent.net.parameters()]
+    # naive: one forward with autograd per step, as a per-step REINFORCE loop would
+    agent.net.zero_grad()
+    total = 0
+    for t in range(traj.length):
+        probs = agent.net.probs(torch.from_numpy(traj.obs[t : t + 1]))[0]
+        total = total - torch.log(probs[int(traj.actions[t])]) * g[t]
+    total.backward()
+    for b, p in zip(batched, agent.net.parameters()):
+        torch.testing.assert_close(b, p.grad, rtol=1e-4, atol=1e-4)
+    # the rollout's stored log-probs are the torch policy's
+    np.testing.assert_allclose(traj.behavior_logp, logp.detach().numpy(), atol=1e-5)
+
+
+def test_same_seed_same_bytes(tmp_path):
+    outs = []
+    for name in ("a", "b"):
+        Reinforce("CartPole-v0", seed=7, eval_episodes=3).learn(30, out=tmp_path / name,
+                                                                progress=False)
+        outs.append(tmp_path / name)
+    a, b = outs
+    assert (a / "metrics.csv").read_bytes() == (b / "metrics.csv").read_bytes()
+    sa, sb = torch.load(a / "model.pt"), torch.load(b / "model.pt")
+    assert all(torch.equal(sa[k], sb[k]) for k in sa)
+    other = Reinforce("CartPole-v0", seed=8, eval_episodes=3).learn(30, out=tmp_path / "c",
+                                                                   progress=False)
+    assert (tmp_path / "c" / "metrics.csv").read_bytes() != (a / "metrics.csv").read_bytes()
+    cfg = json.loads((a / "config.json").read_text())
+    assert cfg["config"]["torch_threads"] == 1 and cfg["config"]["seed"] == 7
+    assert other.episode == 30
+
+
+def test_learn_continues_episode_counter_and_load_round_trip(tmp_path):
+    agent = Reinforce("CartPole-v0", seed=1, eval_episodes=2)
+    agent.learn(10, out=tmp_path / "r", progress=False)
+    agent.learn(5, out=tmp_path / "r", progress=False)
+    rows = (tmp_path / "r" / "metrics.csv").read_text().splitlines()
+    assert [int(r.split(",")[0]) for r in rows[1:]] == list(range(1, 16))
+    loaded = Reinforce.load(tmp_path / "r")
+    assert loaded.episode == 15
+    obs = np.random.default_rng(0).normal(size=(20, 4)).astype(np.float32)
+    assert [agent.predict(o) for o in obs] == [loaded.predict(o) for o in obs]
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert summary["episodes"] == 15 and summary["nn_eval"]["episodes"] == 2
+
+
+def test_continuous_actions_are_clipped_for_env_not_for_gradient():
+    agent = Reinforce("Pendulum-v1", seed=0, eval_episodes=1)
+    traj = rollout(agent.env, agent.net.numpy_policy(), 5, np.random.default_rng(0))
+    assert traj.actions.shape == (200, 1)
+    agent.learn(2, progress=False)
+    assert all(np.isfinite(p.detach().numpy()).all() for p in agent.net.parameters())
+
+
+def test_reinforce_improves_cartpole_over_random():
+    agent = Reinforce.from_preset("cartpole", seed=0, lr=3e-3)
+    random_return = evaluate(agent.env, _Random(), 20, greedy=False)["mean"]
+    agent.learn(300, progress=False)
+    trained = float(np.mean(agent.returns[-50:]))
+    assert random_return < 30
+    assert trained > 2.5 * random_return
+
+
+class _Random:
+    def sample(self, obs, rng):
+        return int(rng.integers(2)), np.log(0.5)
+
+    def greedy(self, obs):
+        return 0
