@@ -1,0 +1,135 @@
+"""The one definition of every primitive's semantics, protected operators included.
+
+Each primitive is written once, as Python source text. That text is executed here to give the
+numpy implementation used by `Expression.evaluate`, and it is pasted verbatim into the source
+that `Expression.python()` emits, so the exported function cannot drift from the evaluator.
+The sympy form of each primitive (`Primitive.sympy`) encodes the same rule with `Piecewise`,
+`Abs` and `Min`, and is tested against the numpy form at and around the protected points.
+
+Rules (the same as gplearn's, plus a clipped `exp`):
+
+- ``div(a, b) = a / b`` if ``|b| > 0.001`` else ``1``
+- ``inv(x) = 1 / x`` if ``|x| > 0.001`` else ``0``
+- ``log(x) = log(|x|)`` if ``|x| > 0.001`` else ``0``
+- ``sqrt(x) = sqrt(|x|)``
+- ``exp(x) = exp(min(x, 50))``
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+PROTECT_EPS = 0.001
+"""Below this magnitude a denominator or a log argument counts as zero."""
+
+EXP_CLIP = 50.0
+"""`exp` arguments are clipped to at most this value."""
+
+
+@dataclass(frozen=True)
+class Primitive:
+    """One function node: its name, arity, numpy implementation and sympy form."""
+
+    name: str
+    arity: int
+    source: str
+    """Python source defining ``_<name>`` with numpy only; also pasted into `python()` output."""
+    infix: str | None
+    """Operator symbol for infix printing (``+``, ``-``, ``*``, ``/``), or None for calls."""
+    sympy: Callable[..., Any]
+    """Builds the sympy expression from sympy arguments (sympy is passed as the first argument)."""
+
+    @property
+    def impl(self) -> Callable[..., np.ndarray]:
+        return _IMPLS[self.name]
+
+
+def _sym_div(sp: Any, a: Any, b: Any) -> Any:
+    return sp.Piecewise((a / b, sp.Abs(b) > PROTECT_EPS), (sp.Integer(1), True))
+
+
+def _sym_inv(sp: Any, x: Any) -> Any:
+    return sp.Piecewise((1 / x, sp.Abs(x) > PROTECT_EPS), (sp.Integer(0), True))
+
+
+def _sym_log(sp: Any, x: Any) -> Any:
+    return sp.Piecewise((sp.log(sp.Abs(x)), sp.Abs(x) > PROTECT_EPS), (sp.Integer(0), True))
+
+
+_DEFS: list[tuple[str, int, str, str | None, Callable[..., Any]]] = [
+    ("add", 2, "def _add(a, b):\n    return a + b\n", "+", lambda sp, a, b: a + b),
+    ("sub", 2, "def _sub(a, b):\n    return a - b\n", "-", lambda sp, a, b: a - b),
+    ("mul", 2, "def _mul(a, b):\n    return a * b\n", "*", lambda sp, a, b: a * b),
+    (
+        "div",
+        2,
+        "def _div(a, b):\n"
+        f"    return np.where(np.abs(b) > {PROTECT_EPS!r}, a / np.where(b == 0, 1.0, b), 1.0)\n",
+        "/",
+        _sym_div,
+    ),
+    (
+        "inv",
+        1,
+        "def _inv(x):\n"
+        f"    return np.where(np.abs(x) > {PROTECT_EPS!r}, 1.0 / np.where(x == 0, 1.0, x), 0.0)\n",
+        None,
+        _sym_inv,
+    ),
+    ("neg", 1, "def _neg(x):\n    return -x\n", None, lambda sp, x: -x),
+    ("cos", 1, "def _cos(x):\n    return np.cos(x)\n", None, lambda sp, x: sp.cos(x)),
+    ("sin", 1, "def _sin(x):\n    return np.sin(x)\n", None, lambda sp, x: sp.sin(x)),
+    (
+        "log",
+        1,
+        "def _log(x):\n"
+        f"    ax = np.abs(x)\n"
+        f"    return np.where(ax > {PROTECT_EPS!r}, np.log(np.where(ax > 0, ax, 1.0)), 0.0)\n",
+        None,
+        _sym_log,
+    ),
+    ("sqrt", 1, "def _sqrt(x):\n    return np.sqrt(np.abs(x))\n", None,
+     lambda sp, x: sp.sqrt(sp.Abs(x))),
+    (
+        "exp",
+        1,
+        f"def _exp(x):\n    return np.exp(np.minimum(x, {EXP_CLIP!r}))\n",
+        None,
+        lambda sp, x: sp.exp(sp.Min(x, sp.Float(EXP_CLIP))),
+    ),
+    ("min", 2, "def _min(a, b):\n    return np.minimum(a, b)\n", None,
+     lambda sp, a, b: sp.Min(a, b)),
+    ("max", 2, "def _max(a, b):\n    return np.maximum(a, b)\n", None,
+     lambda sp, a, b: sp.Max(a, b)),
+]
+
+_IMPLS: dict[str, Callable[..., np.ndarray]] = {}
+for _name, _arity, _source, _infix, _sym in _DEFS:
+    _namespace: dict[str, Any] = {"np": np}
+    exec(_source, _namespace)  # noqa: S102 - our own constant source text, see module docstring
+    _IMPLS[_name] = _namespace[f"_{_name}"]
+
+FUNCTIONS: dict[str, Primitive] = {
+    name: Primitive(name, arity, source, infix, sym) for name, arity, source, infix, sym in _DEFS
+}
+"""Every primitive an `Expression` may contain, by name."""
+
+
+def check_function_set(names: Any) -> tuple[str, ...]:
+    """Return ``names`` as a tuple, or raise ValueError naming unknown ones and the valid set."""
+    if isinstance(names, str) or not hasattr(names, "__iter__"):
+        raise ValueError(f"function_set must be a sequence of names, got {names!r}")
+    names = tuple(names)
+    unknown = [n for n in names if n not in FUNCTIONS]
+    if unknown:
+        raise ValueError(
+            f"unknown function(s) {', '.join(map(repr, unknown))} in function_set; "
+            f"valid: {', '.join(sorted(FUNCTIONS))}"
+        )
+    if not names:
+        raise ValueError("function_set must not be empty")
+    return names

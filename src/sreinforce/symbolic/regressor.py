@@ -1,0 +1,281 @@
+"""`SymbolicRegressor`: one sklearn-style interface over pyoperon and gplearn.
+
+Hyperparameters carry the paper's names (Appendix A, Table 1); docs/symbolic.md maps each onto
+the engines. Whatever the engine, the result is an `Expression` evaluated by our own evaluator,
+and a Pareto front (complexity vs training MSE) computed by this layer from the engine's final
+population.
+"""
+
+from __future__ import annotations
+
+import time
+from numbers import Integral, Real
+from typing import Any
+
+import numpy as np
+from sklearn.base import BaseEstimator, RegressorMixin
+
+from sreinforce.symbolic import _gplearn, _operon
+from sreinforce.symbolic.expression import Call, Const, Expression, Node, default_names
+from sreinforce.symbolic.functions import check_function_set
+
+BACKENDS = ("operon", "gplearn")
+
+
+def check_xy(X: Any, y: Any) -> tuple[np.ndarray, np.ndarray]:
+    """X as (n, d) float64 and y as (n,) float64, or ValueError naming the problem."""
+    try:
+        X = np.asarray(X, dtype=np.float64)
+        y = np.asarray(y, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"X and y must be numeric arrays: {exc}") from exc
+    if X.ndim != 2:
+        raise ValueError(f"X must be 2-D (n_samples, n_features), got shape {X.shape}")
+    if y.ndim == 2 and y.shape[1] == 1:
+        y = y[:, 0]
+    if y.ndim != 1:
+        raise ValueError(f"y must be 1-D (n_samples,), got shape {y.shape}")
+    if X.shape[0] != y.shape[0]:
+        raise ValueError(f"X has {X.shape[0]} rows but y has {y.shape[0]}")
+    if X.shape[0] < 2:
+        raise ValueError(f"need at least 2 rows to fit, got {X.shape[0]}")
+    if X.shape[1] < 1:
+        raise ValueError("X must have at least one column")
+    if not np.all(np.isfinite(X)):
+        raise ValueError("X contains NaN or inf")
+    if not np.all(np.isfinite(y)):
+        raise ValueError("y contains NaN or inf")
+    return X, y
+
+
+def scores(expr: Expression, X: np.ndarray, y: np.ndarray) -> dict[str, Any]:
+    """Complexity, MSE and R2 of ``expr`` on (X, y), by our evaluator."""
+    pred = expr.evaluate(X)
+    mse = float(np.mean((pred - y) ** 2)) if np.all(np.isfinite(pred)) else float("inf")
+    var = float(np.var(y))
+    r2 = 1.0 - mse / var if var > 0 else (1.0 if mse == 0 else float("-inf"))
+    return {"complexity": expr.complexity, "mse": mse, "r2": r2}
+
+
+def pareto_front(
+    entries: list[tuple[Expression, dict[str, Any]]],
+) -> list[tuple[Expression, dict[str, Any]]]:
+    """Entries not beaten by a simpler-or-equal one with lower MSE, sorted by complexity."""
+    front: list[tuple[Expression, dict[str, Any]]] = []
+    best = float("inf")
+    ordered = sorted(entries, key=lambda e: (e[1]["complexity"], e[1]["mse"], str(e[0])))
+    for expr, score in ordered:
+        if score["mse"] < best * (1.0 - 1e-9):
+            front.append((expr, score))
+            best = score["mse"]
+    return front
+
+
+def _linear_fold(raw: Node, X: np.ndarray, y: np.ndarray, names: list[str]) -> Node:
+    """``offset + scale * raw`` with least squares in float64 (operon's linear scaling)."""
+    pred = Expression(raw, names).evaluate(X)
+    if not np.all(np.isfinite(pred)):
+        return raw
+    var = float(np.var(pred))
+    scale = float(np.cov(pred, y, bias=True)[0, 1] / var) if var > 0 else 0.0
+    offset = float(np.mean(y) - scale * np.mean(pred))
+    node = raw if scale == 1.0 else Call("mul", (Const(scale), raw))
+    return node if offset == 0.0 else Call("add", (Const(offset), node))
+
+
+def _strip_scaling(node: Node) -> Node:
+    """Drop an outer ``c + ...`` and ``c * ...``: operon refits them, seeds must not nest them."""
+    if isinstance(node, Call) and node.op == "add" and isinstance(node.args[0], Const):
+        node = node.args[1]
+    if isinstance(node, Call) and node.op == "mul" and isinstance(node.args[0], Const):
+        node = node.args[1]
+    return node
+
+
+class SymbolicRegressor(RegressorMixin, BaseEstimator):
+    """Genetic-programming symbolic regression with the paper's hyperparameter names.
+
+    ``backend="operon"`` (pyoperon, default, fast) or ``"gplearn"`` (the paper's engine).
+    ``warm_start_programs``: Expression JSON dicts (or Expressions) placed in the initial
+    population, e.g. the previous fit's Pareto front when refitting on similar data.
+    After `fit`: ``expression_``, ``pareto_``, ``stats_``, ``engine_`` (the engine's estimator,
+    not pickled) and ``n_features_in_``.
+    """
+
+    def __init__(
+        self,
+        backend: str = "operon",
+        population_size: int = 2000,
+        generations: int = 20,
+        tournament_size: int = 20,
+        p_crossover: float = 0.7,
+        p_subtree_mutation: float = 0.1,
+        p_hoist_mutation: float = 0.05,
+        p_point_mutation: float = 0.1,
+        parsimony_coefficient: float = 0.001,
+        function_set: tuple[str, ...] = ("add", "sub", "mul", "div", "inv", "cos"),
+        max_length: int = 30,
+        optimizer_iterations: int = 0,
+        random_state: int | None = 0,
+        variable_names: list[str] | None = None,
+        warm_start_programs: list[dict[str, Any]] | None = None,
+    ) -> None:
+        self.backend = backend
+        self.population_size = population_size
+        self.generations = generations
+        self.tournament_size = tournament_size
+        self.p_crossover = p_crossover
+        self.p_subtree_mutation = p_subtree_mutation
+        self.p_hoist_mutation = p_hoist_mutation
+        self.p_point_mutation = p_point_mutation
+        self.parsimony_coefficient = parsimony_coefficient
+        self.function_set = function_set
+        self.max_length = max_length
+        self.optimizer_iterations = optimizer_iterations
+        self.random_state = random_state
+        self.variable_names = variable_names
+        self.warm_start_programs = warm_start_programs
+
+    # ------------------------------------------------------------------ validation
+    def _checked_params(self) -> dict[str, Any]:
+        if self.backend not in BACKENDS:
+            raise ValueError(f"unknown backend {self.backend!r}; valid: {', '.join(BACKENDS)}")
+        p = self.get_params()
+        for name, low in (("population_size", 2), ("generations", 1), ("tournament_size", 1),
+                          ("max_length", 3), ("optimizer_iterations", 0)):
+            v = p[name]
+            if not isinstance(v, Integral) or isinstance(v, bool) or v < low:
+                raise ValueError(f"{name} must be an integer >= {low}, got {v!r}")
+        if self.tournament_size > self.population_size:
+            raise ValueError(
+                f"tournament_size={self.tournament_size} exceeds "
+                f"population_size={self.population_size}"
+            )
+        probs = ("p_crossover", "p_subtree_mutation", "p_hoist_mutation", "p_point_mutation")
+        for name in probs:
+            v = p[name]
+            if not isinstance(v, Real) or not 0.0 <= v <= 1.0:
+                raise ValueError(f"{name} must be a probability in [0, 1], got {v!r}")
+        total = sum(p[n] for n in probs)
+        if total > 1.0 + 1e-12:
+            raise ValueError(f"p_crossover + the three mutation probabilities = {total} > 1")
+        c = self.parsimony_coefficient
+        if not isinstance(c, Real) or not np.isfinite(c) or c < 0:
+            raise ValueError(f"parsimony_coefficient must be a finite number >= 0, got {c!r}")
+        functions = check_function_set(self.function_set)
+        supported = _operon.SUPPORTED if self.backend == "operon" else _gplearn.SUPPORTED
+        missing = [f for f in functions if f not in supported]
+        if missing:
+            raise ValueError(
+                f"function(s) {', '.join(missing)} not available with backend {self.backend!r}; "
+                f"available: {', '.join(sorted(supported))}"
+            )
+        if self.backend == "gplearn" and self.optimizer_iterations:
+            raise ValueError("optimizer_iterations > 0 needs backend='operon' (gplearn has none)")
+        rs = self.random_state
+        if rs is not None and (not isinstance(rs, Integral) or isinstance(rs, bool) or rs < 0):
+            raise ValueError(f"random_state must be None or an integer >= 0, got {rs!r}")
+        p["function_set"] = functions
+        return p
+
+    def _names(self, d: int) -> list[str]:
+        if self.variable_names is None:
+            return default_names(d)
+        names = [str(n) for n in self.variable_names]
+        if len(names) != d:
+            raise ValueError(f"variable_names has {len(names)} names but X has {d} columns")
+        if len(set(names)) != d:
+            raise ValueError(f"variable_names must be unique, got {names}")
+        return names
+
+    def _warm(self, d: int) -> list[Expression]:
+        out = []
+        for item in self.warm_start_programs or []:
+            expr = item if isinstance(item, Expression) else Expression.from_json(item)
+            if expr.n_features != d:
+                raise ValueError(
+                    f"warm-start program {expr} has {expr.n_features} inputs, X has {d} columns"
+                )
+            out.append(expr)
+        return out
+
+    # ------------------------------------------------------------------ fit / predict
+    def fit(self, X: Any, y: Any) -> SymbolicRegressor:
+        """Evolve formulas for y ~ f(X); returns self."""
+        params = self._checked_params()
+        X, y = check_xy(X, y)
+        names = self._names(X.shape[1])
+        warm = self._warm(X.shape[1])
+        seed = (
+            int(self.random_state)
+            if self.random_state is not None
+            else int(np.random.SeedSequence().entropy % 2**32)
+        )
+        start = time.perf_counter()
+        if np.ptp(y) == 0:
+            const = Expression(Const(float(y[0])), names)
+            self._finish([(const, scores(const, X, y))], const, None, 0, 0, seed, start)
+            self.n_features_in_ = X.shape[1]
+            return self
+        if self.backend == "operon":
+            seeds = [_strip_scaling(e.root) for e in warm]
+            result = _operon.fit(X, y, params, seed, seeds)
+            raw = [Expression(_linear_fold(c, X, y, names), names) for c in result.candidates]
+        else:
+            result = _gplearn.fit(X, y, params, seed, [e.root for e in warm])
+            raw = [Expression(c, names) for c in result.candidates]
+        best = Expression(result.best, names)
+        pool = {e.to_json()["infix"] + repr(e.root): e for e in [best, *raw, *warm]}
+        entries = [(e, scores(e, X, y)) for e in pool.values()]
+        front = pareto_front(entries)
+        if self.backend == "operon" or warm:
+            chosen = min(
+                front,
+                key=lambda e: (1.0 - e[1]["r2"]) + self.parsimony_coefficient * e[1]["complexity"],
+            )[0]
+        else:
+            chosen = best
+        self._finish(front, chosen, result.engine, result.evaluations, result.generations,
+                     seed, start)
+        self.n_features_in_ = X.shape[1]
+        return self
+
+    def _finish(self, front: list[tuple[Expression, dict[str, Any]]], chosen: Expression,
+                engine: Any, evaluations: int, generations: int, seed: int,
+                start: float) -> None:
+        self.pareto_ = front
+        self.expression_ = chosen
+        self.engine_ = engine
+        self.stats_ = {
+            "backend": self.backend,
+            "seed": seed,
+            "evaluations": int(evaluations),
+            "generations": int(generations),
+            "fit_time_s": time.perf_counter() - start,
+        }
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "expression_"):
+            raise ValueError("this SymbolicRegressor is not fitted yet; call fit(X, y) first")
+
+    def predict(self, X: Any) -> np.ndarray:
+        """``expression_`` evaluated by our evaluator, float64 of shape (n,)."""
+        self._check_fitted()
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim != 2 or X.shape[1] != self.n_features_in_:
+            raise ValueError(f"X must have shape (n, {self.n_features_in_}), got {X.shape}")
+        return np.asarray(self.expression_.evaluate(X), dtype=np.float64)
+
+    def select(self, complexity: int) -> Expression:
+        """The Pareto-front expression with the largest complexity <= ``complexity``."""
+        self._check_fitted()
+        fitting = [e for e, s in self.pareto_ if s["complexity"] <= complexity]
+        if not fitting:
+            simplest = self.pareto_[0][1]["complexity"]
+            raise ValueError(f"no expression of complexity <= {complexity}; simplest is {simplest}")
+        return fitting[-1]
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state.pop("engine_", None)
+        return state
