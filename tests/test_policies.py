@@ -1,7 +1,8 @@
 import numpy as np
 import torch
 
-from sreinforce.policies.nn import PolicyNet, sample_categorical
+from sreinforce.policies.nn import PolicyNet
+from sreinforce.policies.sampling import sample_categorical
 
 
 def _net(discrete, head="shared", seed=0):

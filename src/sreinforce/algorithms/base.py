@@ -18,14 +18,19 @@ import torch
 
 from sreinforce import __version__
 from sreinforce.algorithms.losses import mc_loss, normalize, returns_to_go
-from sreinforce.algorithms.rollout import (Trajectory, episode_rng, episode_seed, evaluate,
-                                           rollout)
+from sreinforce.algorithms.rollout import Trajectory, episode_rng, episode_seed, evaluate, rollout
 from sreinforce.config import Config, from_preset
 from sreinforce.envs import make_env, space_info
 from sreinforce.errors import UserError
 from sreinforce.policies.nn import PolicyNet
-from sreinforce.runio import (FORMAT_VERSION, METRICS_COLUMNS, TIMING_COLUMNS, CsvLog,
-                              read_json, write_json)
+from sreinforce.runio import (
+    FORMAT_VERSION,
+    METRICS_COLUMNS,
+    TIMING_COLUMNS,
+    CsvLog,
+    read_json,
+    write_json,
+)
 
 FINAL_WINDOW = 50  # final_return = mean of the last 50 training returns
 
@@ -121,6 +126,7 @@ class Agent:
             self._prepare_out(out_dir, force)
             metrics = CsvLog(out_dir / "metrics.csv", METRICS_COLUMNS)
             timing = CsvLog(out_dir / "timing.csv", TIMING_COLUMNS)
+            self._open_logs(out_dir)
         start = time.perf_counter()
         first, last = self.episode + 1, self.episode + n
         window: deque[float] = deque(maxlen=FINAL_WINDOW)
@@ -142,6 +148,7 @@ class Agent:
             if metrics is not None:
                 metrics.close()
                 timing.close()
+                self._close_logs()
         self.wall_seconds += time.perf_counter() - start
         if out_dir is not None:
             self.save(out_dir)
@@ -149,6 +156,12 @@ class Agent:
         return self
 
     def _finish_training(self) -> None:
+        return None
+
+    def _open_logs(self, out_dir: Path) -> None:
+        return None
+
+    def _close_logs(self) -> None:
         return None
 
     def _prepare_out(self, out_dir: Path, force: bool) -> None:
@@ -273,6 +286,6 @@ class _Progress:
             self._bar.update(self._task, advance=1,
                              info=f"avg50 {avg:8.2f}  {sps:7.0f} steps/s")
 
-    def __exit__(self, *exc: Any) -> None:
+    def __exit__(self, *exc: object) -> None:
         if self._bar is not None:
             self._bar.__exit__(*exc)

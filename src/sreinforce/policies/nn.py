@@ -16,6 +16,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from sreinforce.policies.sampling import sample_categorical, sample_gaussian
+
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 _TORCH_ACT = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}
 
@@ -30,7 +32,7 @@ def _np_act(name: str):
 
 def _mlp(sizes: list[int], activation: str) -> nn.Sequential:
     layers: list[nn.Module] = []
-    for n_in, n_out in zip(sizes[:-1], sizes[1:]):
+    for n_in, n_out in zip(sizes[:-1], sizes[1:], strict=True):
         layers += [nn.Linear(n_in, n_out), _TORCH_ACT[activation]()]
     return nn.Sequential(*layers)
 
@@ -129,17 +131,3 @@ class NumpyPolicy:
     def greedy(self, obs: np.ndarray) -> Any:
         p, _ = self.params(obs)
         return int(np.argmax(p)) if self.discrete else p.astype(np.float64)
-
-
-def sample_categorical(p: np.ndarray, rng: np.random.Generator) -> tuple[int, float]:
-    """Inverse-CDF draw from probabilities ``p`` (need not sum exactly to 1)."""
-    c = np.cumsum(p, dtype=np.float64)
-    a = min(int(np.searchsorted(c, rng.random() * c[-1], side="right")), len(p) - 1)
-    return a, math.log(max(float(p[a]) / c[-1], 1e-300))
-
-
-def sample_gaussian(mean: np.ndarray, std: np.ndarray,
-                    rng: np.random.Generator) -> tuple[np.ndarray, float]:
-    z = rng.standard_normal(mean.shape[0])
-    a = mean + std * z
-    return a, float(np.sum(-0.5 * z * z - np.log(std)) - 0.5 * math.log(2 * math.pi) * len(z))
