@@ -64,8 +64,8 @@ def to_node(tree: Any, hash_to_index: dict[int, int]) -> Node:
         for _ in range(n.Arity):
             args.append(build(j))
             j -= nodes[j].Length + 1
-        if n.Arity == 1 and op in ("sub", "div"):
-            return Call("neg", (args[0],)) if op == "sub" else Call("inv", (args[0],))
+        if n.Arity == 1:
+            return Call({"sub": "neg", "div": "inv"}.get(op, op), (args[0],))
         acc = args[0]
         for nxt in args[1:]:
             acc = Call(op, (acc, nxt))
