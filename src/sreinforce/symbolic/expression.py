@@ -312,7 +312,7 @@ def _infix(node: Node, names: tuple[str, ...]) -> tuple[str, int]:
         return f"{left} {prim.infix} {right}", 1
     if lp == 3 and left.startswith("-") and not isinstance(node.args[0], Const):
         left = f"({left})"
-    if rp <= level:
+    if rp <= level or right.startswith("-"):
         right = f"({right})"
     return f"{left}{prim.infix}{right}", 2
 
