@@ -6,9 +6,12 @@ as JSON), so the result is the same whether it runs in line or in a ``spawn`` wo
 
 from __future__ import annotations
 
-import multiprocessing
+import os
+import pickle
+import subprocess
+import sys
 import time
-from concurrent.futures import Future, ProcessPoolExecutor
+import traceback
 from typing import Any
 
 import numpy as np
@@ -46,34 +49,71 @@ def fit_one(request: dict[str, Any]) -> dict[str, Any]:
 
 
 class Fitter:
-    """Runs fit requests in line (``sync``) or in one background ``spawn`` worker."""
+    """Runs fit requests in line (``sync``) or in one background worker process.
+
+    The worker is a fresh interpreter (``python -m sreinforce.algorithms.distill``), stateless,
+    fed pickled requests on stdin; unlike multiprocessing's spawn it never re-imports the
+    user's ``__main__``, so scripts without an ``if __name__ == "__main__"`` guard work.
+    """
 
     def __init__(self, sync: bool) -> None:
         self.sync = sync
-        self._pool: ProcessPoolExecutor | None = None
-        self._pending: dict[int, list[Future] | list[dict[str, Any]]] = {}
+        self._proc: subprocess.Popen | None = None
+        self._pending: dict[int, list[dict[str, Any]] | None] = {}
 
     def submit(self, episode: int, requests: list[dict[str, Any]]) -> None:
         if self.sync:
             self._pending[episode] = [fit_one(r) for r in requests]
             return
-        if self._pool is None:
-            self._pool = ProcessPoolExecutor(
-                max_workers=1, mp_context=multiprocessing.get_context("spawn"))
-        self._pending[episode] = [self._pool.submit(fit_one, r) for r in requests]
+        if self._proc is None:
+            self._proc = subprocess.Popen([sys.executable, "-m", "sreinforce.algorithms.distill"],
+                                          stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        pickle.dump(requests, self._proc.stdin, protocol=pickle.HIGHEST_PROTOCOL)
+        self._proc.stdin.flush()
+        self._pending[episode] = None
 
     def has(self, episode: int) -> bool:
         return episode in self._pending
 
     def result(self, episode: int) -> list[dict[str, Any]]:
-        """Wait for fit ``episode`` (never 'whatever is ready')."""
-        items = self._pending.pop(episode)
-        return [item.result() if isinstance(item, Future) else item for item in items]
+        """Wait for fit ``episode`` (never 'whatever is ready'). Fits finish in order."""
+        if min(self._pending) != episode:
+            raise RuntimeError(f"fit {min(self._pending)} is still pending before {episode}")
+        done = self._pending.pop(episode)
+        if done is not None:
+            return done
+        try:
+            status, payload = pickle.load(self._proc.stdout)
+        except EOFError:
+            raise RuntimeError("the SR worker process died; rerun with --sr-sync to see why") \
+                from None
+        if status != "ok":
+            raise RuntimeError(f"SR fit of episode {episode} failed in the worker:\n{payload}")
+        return payload
 
     def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
-            self._pool = None
+        if self._proc is not None:
+            self._proc.stdin.close()
+            self._proc.wait(timeout=60)
+            self._proc = None
+        self._pending.clear()
+
+
+def _worker_main() -> None:
+    """Serve pickled request lists from stdin until EOF; anything printed goes to stderr."""
+    out = os.fdopen(os.dup(1), "wb")
+    os.dup2(2, 1)
+    while True:
+        try:
+            requests = pickle.load(sys.stdin.buffer)
+        except EOFError:
+            return
+        try:
+            reply = ("ok", [fit_one(r) for r in requests])
+        except Exception:  # report to the parent, which raises
+            reply = ("error", traceback.format_exc())
+        pickle.dump(reply, out, protocol=pickle.HIGHEST_PROTOCOL)
+        out.flush()
 
 
 def r2_score(y: np.ndarray, pred: np.ndarray) -> float:
@@ -85,3 +125,7 @@ def r2_score(y: np.ndarray, pred: np.ndarray) -> float:
     if ss_tot == 0.0:
         return 1.0 if ss_res == 0.0 else 0.0
     return 1.0 - ss_res / ss_tot
+
+
+if __name__ == "__main__":
+    _worker_main()

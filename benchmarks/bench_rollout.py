@@ -1,0 +1,83 @@
+"""Training steps/s on CartPole-v0 REINFORCE: our loop vs a naive autograd-per-step loop vs the
+bare env with random actions. Same seed, same number of episodes, median of 3 repeats.
+
+    .venv/bin/python benchmarks/bench_rollout.py [--episodes 300] [--repeats 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+import torch
+
+from sreinforce.algorithms.losses import returns_to_go
+from sreinforce.algorithms.reinforce import Reinforce
+from sreinforce.algorithms.rollout import episode_seed
+from sreinforce.envs import make_env
+
+
+def ours(episodes: int) -> float:
+    agent = Reinforce.from_preset("cartpole", seed=0)
+    start = time.perf_counter()
+    agent.learn(episodes, progress=False)
+    return sum(agent.returns) / (time.perf_counter() - start)
+
+
+def naive(episodes: int) -> float:
+    """What a per-step REINFORCE loop does: torch forward with autograd at every step."""
+    agent = Reinforce.from_preset("cartpole", seed=0)
+    net, opt, env = agent.net, agent.optimizer, agent.env
+    gen = torch.Generator().manual_seed(0)
+    steps, start = 0, time.perf_counter()
+    for e in range(1, episodes + 1):
+        obs, _ = env.reset(seed=episode_seed(0, e))
+        logps, rewards, done = [], [], False
+        while not done:
+            probs = net.probs(torch.as_tensor(obs)[None])[0]
+            a = int(torch.multinomial(probs, 1, generator=gen))
+            logps.append(torch.log(probs[a]))
+            obs, r, term, trunc, _ = env.step(a)
+            rewards.append(r)
+            done = term or trunc
+        g = torch.from_numpy(returns_to_go(np.asarray(rewards), 0.99)).float()
+        loss = -(torch.stack(logps) * g).sum()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        steps += len(rewards)
+    return steps / (time.perf_counter() - start)
+
+
+def bare(episodes: int) -> float:
+    env = make_env("CartPole-v0")
+    env.action_space.seed(0)
+    steps, start = 0, time.perf_counter()
+    for e in range(1, episodes + 1):
+        env.reset(seed=episode_seed(0, e))
+        done = False
+        while not done:
+            _, _, term, trunc, _ = env.step(env.action_space.sample())
+            steps += 1
+            done = term or trunc
+    return steps / (time.perf_counter() - start)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser()
+    p.add_argument("--episodes", type=int, default=300)
+    p.add_argument("--repeats", type=int, default=3)
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    results = {}
+    for name, fn in (("ours", ours), ("naive", naive), ("bare env", bare)):
+        results[name] = statistics.median(fn(args.episodes) for _ in range(args.repeats))
+        print(f"{name:9s} {results[name]:10.0f} steps/s (median of {args.repeats})")
+    print(f"ratio ours/naive: {results['ours'] / results['naive']:.1f}x (target >= 8x)")
+    print(f"ratio ours/bare env: {results['ours'] / results['bare env']:.2f}")
+
+
+if __name__ == "__main__":
+    main()
