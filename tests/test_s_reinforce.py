@@ -12,7 +12,7 @@ from sreinforce.config import from_preset
 from sreinforce.policies.symbolic import SymbolicPolicy
 from sreinforce.runio import read_csv
 
-SMALL_SR = dict(sr_population=200, sr_generations=5, sr_warm_generations=2)
+SMALL_SR = dict(sr_population=200, sr_generations=5, sr_warm_generations=2, sr_warm_population=100)
 
 
 def test_paper_schedule_lists():

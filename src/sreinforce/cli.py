@@ -9,8 +9,9 @@ import argparse
 import dataclasses
 import json
 import sys
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 from sreinforce.config import PRESET_NOTES, PRESETS, Config, from_preset
 from sreinforce.errors import UserError
@@ -162,6 +163,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the sampling RNG")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_evaluate)
+    from sreinforce.chem.cli import add_commands as _add_chem_commands
+    _add_chem_commands(sub)
     return parser
 
 

@@ -63,6 +63,8 @@ class Config:
     sr_generations: int = _help("GP generations per full fit (not in the paper)", default=20)
     sr_warm_generations: int = _help("generations of a warm-started refit (sr_budget=fast)",
                                      default=3)
+    sr_warm_population: int = _help("population of a warm-started refit (sr_budget=fast)",
+                                    default=500)
     sr_tournament: int = _help("GP tournament_size", default=20)
     sr_p_crossover: float = _help("GP p_crossover", default=0.7)
     sr_p_subtree: float = _help("GP p_subtree_mutation", default=0.1)
@@ -115,6 +117,7 @@ class Config:
             (self.sr_population >= 2, "sr_population must be >= 2"),
             (self.sr_generations >= 1, "sr_generations must be >= 1"),
             (self.sr_warm_generations >= 1, "sr_warm_generations must be >= 1"),
+            (self.sr_warm_population >= 2, "sr_warm_population must be >= 2"),
             (self.sr_window >= 1, "sr_window must be >= 1"),
             (self.discrete_outputs in ("remainder", "all"),
              "discrete_outputs must be remainder or all"),

@@ -58,6 +58,7 @@ class Agent:
         self.episode = 0
         self.returns: list[float] = []
         self.wall_seconds = 0.0
+        self.sr_wait_seconds = 0.0  # time this episode spent waiting on SR (S-REINFORCE)
 
     # --- construction -----------------------------------------------------------------
     @classmethod
@@ -104,8 +105,9 @@ class Agent:
         loss.backward()
         self.optimizer.step()
         t2 = time.perf_counter()
-        sr_wait = self._after_update(episode, traj) or 0.0
+        self._after_update(episode, traj)
         t3 = time.perf_counter()
+        sr_wait, self.sr_wait_seconds = self.sr_wait_seconds, 0.0
         row = {"episode": episode, "return": traj.ret, "length": traj.length,
                "loss": float(loss.item()), "sampler": sampler, **stats}
         timing = {"episode": episode, "wall_seconds": t3 - t0,

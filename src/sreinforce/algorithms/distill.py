@@ -26,7 +26,8 @@ def sr_seed(seed: int, episode: int, output: int) -> int:
 
 def regressor_params(config: Config, warm: bool) -> dict[str, Any]:
     """Paper-named GP settings for one fit; a warm refit (sr_budget=fast) runs fewer gens."""
-    return dict(backend=config.sr_backend, population_size=config.sr_population,
+    return dict(backend=config.sr_backend,
+                population_size=config.sr_warm_population if warm else config.sr_population,
                 generations=config.sr_warm_generations if warm else config.sr_generations,
                 tournament_size=config.sr_tournament, p_crossover=config.sr_p_crossover,
                 p_subtree_mutation=config.sr_p_subtree, p_hoist_mutation=config.sr_p_hoist,

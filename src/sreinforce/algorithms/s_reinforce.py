@@ -102,12 +102,12 @@ class SReinforce(Agent):
         return is_loss(logp, torch.from_numpy(traj.behavior_logp).float(), g,
                        self.config.is_clip)
 
-    def _after_update(self, episode: int, traj: Trajectory) -> float:
+    def _after_update(self, episode: int, traj: Trajectory) -> None:
         c = self.config
         self._window.append(traj.obs)
         self._since_fit.append(traj.obs)
         if episode < c.sr_start or episode % c.sr_every:
-            return 0.0
+            return
         X = np.concatenate(list(self._window)).astype(np.float64)
         Y = self._targets(X)
         budget_warm = c.sr_budget == "fast"
@@ -117,9 +117,9 @@ class SReinforce(Agent):
                     for k in range(len(self.output_names))]
         start = time.perf_counter()
         self._fitter.submit(episode, requests)
+        self.sr_wait_seconds += time.perf_counter() - start
         self._last_fit = (episode, X, Y)
         self._since_fit = []
-        return time.perf_counter() - start
 
     def _targets(self, X: np.ndarray) -> np.ndarray:
         """pi_theta(k|s) for each fitted output (discrete), or mu_k, sigma_k (continuous)."""
@@ -134,7 +134,9 @@ class SReinforce(Agent):
     def _install(self, episode: int) -> None:
         """Wait for fit ``episode``, make it the symbolic policy and log its fidelity."""
         c = self.config
+        start = time.perf_counter()
         results = self._fitter.result(episode)
+        self.sr_wait_seconds += time.perf_counter() - start
         exprs = {name: Expression.from_json(r["expression"])
                  for name, r in zip(self.output_names, results, strict=True)}
         for k, r in enumerate(results):

@@ -54,6 +54,7 @@ class SymbolicPolicy:
             raise ValueError(f"expected formulas for {expected}, got {list(expressions)}")
         self.expressions = dict(expressions)
         self._funcs = [e.evaluate for e in self.expressions.values()]
+        self._scalars = [e.scalar() for e in self.expressions.values()]
 
     # --- construction -------------------------------------------------------------------
     @classmethod
@@ -120,7 +121,10 @@ class SymbolicPolicy:
     def gaussian(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(mean, std), each (m,) for one observation or (n, m) for a batch."""
         single = np.asarray(obs).ndim == 1
-        raw = self.raw(obs)
+        mean, std = self._gaussian_from_raw(self.raw(obs))
+        return (mean[0], std[0]) if single else (mean, std)
+
+    def _gaussian_from_raw(self, raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if raw.shape[1] == self.n:  # means only
             mean, std = raw, np.full_like(raw, self.std_floor)
         else:
@@ -128,7 +132,7 @@ class SymbolicPolicy:
         centre = np.broadcast_to((self.low + self.high) / 2, mean.shape)
         mean = np.where(np.isfinite(mean), mean, centre)
         std = np.where(np.isfinite(std), np.maximum(std, self.std_floor), 1.0)
-        return (mean[0], std[0]) if single else (mean, std)
+        return mean, std
 
     def log_prob(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """log pi_sym(a_t|s_t) for a batch of observations and actions, shape (n,)."""
@@ -140,11 +144,16 @@ class SymbolicPolicy:
         z = (np.asarray(actions, dtype=np.float64).reshape(mean.shape) - mean) / std
         return (-0.5 * z * z - np.log(std)).sum(1) - 0.5 * math.log(2 * math.pi) * self.n
 
+    def _one(self, obs: np.ndarray) -> np.ndarray:
+        """Raw formula values for one observation, via the compiled scalar functions."""
+        x = np.asarray(obs, dtype=np.float64).tolist()
+        return np.array([[f(x) for f in self._scalars]])
+
     def sample(self, obs: np.ndarray, rng: np.random.Generator) -> tuple[Any, float]:
         if self.discrete:
-            return sample_categorical(self.probs(obs), rng)
-        mean, std = self.gaussian(obs)
-        return sample_gaussian(mean, std, rng)
+            return sample_categorical(self.normalise(self._one(obs))[0], rng)
+        mean, std = self._gaussian_from_raw(self._one(obs))
+        return sample_gaussian(mean[0], std[0], rng)
 
     def act(self, obs: np.ndarray, rng: np.random.Generator | None = None) -> Any:
         """A sampled action (with ``rng``) or the greedy one (without)."""
@@ -152,8 +161,8 @@ class SymbolicPolicy:
 
     def greedy(self, obs: np.ndarray) -> Any:
         if self.discrete:
-            return int(np.argmax(self.probs(obs)))
-        return self.gaussian(obs)[0]
+            return int(np.argmax(self.normalise(self._one(obs))[0]))
+        return self._gaussian_from_raw(self._one(obs))[0][0]
 
     # --- exports ----------------------------------------------------------------------------
     def __str__(self) -> str:

@@ -107,6 +107,50 @@ _DEFS: list[tuple[str, int, str, str | None, Callable[..., Any]]] = [
      lambda sp, a, b: sp.Max(a, b)),
 ]
 
+# Scalar twins (Python floats, math module) for per-step evaluation in rollouts: the same rules
+# as the numpy sources above; tests/test_symbolic_scalar.py checks they agree.
+_SCALAR_SOURCE = f"""
+import math
+_nan = float("nan")
+
+def _div(a, b):
+    return a / b if abs(b) > {PROTECT_EPS!r} else (1.0 if b == b else _nan)
+
+def _inv(x):
+    return 1.0 / x if abs(x) > {PROTECT_EPS!r} else (0.0 if x == x else _nan)
+
+def _cos(x):
+    return math.cos(x) if math.isfinite(x) else _nan
+
+def _sin(x):
+    return math.sin(x) if math.isfinite(x) else _nan
+
+def _log(x):
+    ax = abs(x)
+    return math.log(ax) if ax > {PROTECT_EPS!r} else (0.0 if x == x else _nan)
+
+def _sqrt(x):
+    return math.sqrt(abs(x)) if x == x else _nan
+
+def _exp(x):
+    return math.exp(min(x, {EXP_CLIP!r})) if x == x else _nan
+
+def _min(a, b):
+    return a if a <= b else (b if b < a else _nan)
+
+def _max(a, b):
+    return a if a >= b else (b if b > a else _nan)
+"""
+SCALAR_NAMESPACE: dict[str, Any] = {}
+exec(_SCALAR_SOURCE, SCALAR_NAMESPACE)  # noqa: S102 - our own constant source text
+SCALAR_TEMPLATES: dict[str, str] = {
+    "add": "({0} + {1})", "sub": "({0} - {1})", "mul": "({0} * {1})", "neg": "(-{0})",
+    "div": "_div({0}, {1})", "inv": "_inv({0})", "cos": "_cos({0})", "sin": "_sin({0})",
+    "log": "_log({0})", "sqrt": "_sqrt({0})", "exp": "_exp({0})", "min": "_min({0}, {1})",
+    "max": "_max({0}, {1})",
+}
+"""How each primitive is written in a compiled scalar (one observation) function."""
+
 _IMPLS: dict[str, Callable[..., np.ndarray]] = {}
 for _name, _arity, _source, _infix, _sym in _DEFS:
     _namespace: dict[str, Any] = {"np": np}

@@ -1,0 +1,135 @@
+"""Stack-augmented GRU generator (Joulin & Mikolov 2015, as in ReLeaSE's ``stackRNN.py``).
+
+At each step the previous hidden state h_{t-1} sets soft stack controls (push, pop, no-op) and
+the value to push; the new stack top is concatenated to the token embedding and fed to a GRU
+cell. One step at a time, batched: training with padding and a masked loss, batched sampling.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from sreinforce.chem.vocab import END_ID, N_TOKENS, START_ID
+
+
+@dataclass
+class GeneratorConfig:
+    """Sizes of the stack-augmented GRU; the default is sized for one CPU core."""
+
+    hidden: int = 256
+    """GRU hidden size (ReLeaSE: 1500)."""
+    stack_width: int = 16
+    """Width of one stack cell (ReLeaSE: 1500)."""
+    stack_depth: int = 64
+    """Number of stack cells (ReLeaSE: 200); the bottom cell falls off on push."""
+    embedding: int = 64
+    """Token embedding size (ReLeaSE: equal to hidden)."""
+    max_length: int = 100
+    """Sampling stops after this many tokens without ``>`` (the molecule is then invalid)."""
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+def stack_update(stack: torch.Tensor, push_value: torch.Tensor,
+                 controls: torch.Tensor) -> torch.Tensor:
+    """New stack = p_push * push(stack, v) + p_pop * pop(stack) + p_noop * stack.
+
+    ``stack`` (B, depth, width) with index 0 the top, ``push_value`` (B, width), ``controls``
+    (B, 3) probabilities in the order push, pop, no-op. Push shifts every cell down one place
+    (the bottom one is lost) and writes v on top; pop shifts up and fills the bottom with zeros.
+    """
+    zeros = stack.new_zeros(stack.shape[0], 1, stack.shape[2])
+    pushed = torch.cat((push_value.unsqueeze(1), stack[:, :-1]), dim=1)
+    popped = torch.cat((stack[:, 1:], zeros), dim=1)
+    c = controls.unsqueeze(-1).unsqueeze(-1)
+    return c[:, 0] * pushed + c[:, 1] * popped + c[:, 2] * stack
+
+
+class StackGRU(nn.Module):
+    """Next-token model over the 45-token alphabet; ``step`` is one autoregressive step."""
+
+    def __init__(self, config: GeneratorConfig | None = None) -> None:
+        super().__init__()
+        self.config = c = config or GeneratorConfig()
+        self.embed = nn.Embedding(N_TOKENS, c.embedding)
+        self.controls = nn.Linear(c.hidden, 3)
+        self.push_value = nn.Linear(c.hidden, c.stack_width)
+        self.cell = nn.GRUCell(c.embedding + c.stack_width, c.hidden)
+        self.decoder = nn.Linear(c.hidden, N_TOKENS)
+
+    def initial_state(self, batch: int) -> tuple[torch.Tensor, torch.Tensor]:
+        c = self.config
+        return (torch.zeros(batch, c.hidden), torch.zeros(batch, c.stack_depth, c.stack_width))
+
+    def step(self, token: torch.Tensor, state: tuple[torch.Tensor, torch.Tensor]
+             ) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
+        """Logits (B, 45) of the next token after ``token`` (B,), and the new state."""
+        h, stack = state
+        controls = F.softmax(self.controls(h), dim=-1)
+        stack = stack_update(stack, torch.tanh(self.push_value(h)), controls)
+        x = torch.cat((self.embed(token), stack[:, 0]), dim=-1)
+        h = self.cell(x, h)
+        return self.decoder(h), (h, stack)
+
+    def forward(self, ids: torch.Tensor) -> torch.Tensor:
+        """Logits (B, T-1, 45) predicting ids[:, 1:] from ids[:, :-1] (teacher forcing)."""
+        state = self.initial_state(ids.shape[0])
+        out = []
+        for t in range(ids.shape[1] - 1):
+            logits, state = self.step(ids[:, t], state)
+            out.append(logits)
+        return torch.stack(out, dim=1)
+
+    def token_logp(self, ids: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        """log pi(a_t | prefix) of each target token, (B, T-1), zero where padded."""
+        logp = F.log_softmax(self(ids), dim=-1)
+        target = ids[:, 1:]
+        chosen = logp.gather(-1, target.unsqueeze(-1)).squeeze(-1)
+        return chosen * mask[:, 1:]
+
+    def nll(self, ids: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        """Mean negative log-likelihood per (unpadded) predicted token."""
+        return -self.token_logp(ids, mask).sum() / mask[:, 1:].sum()
+
+    @torch.no_grad()
+    def sample(self, n: int, generator: torch.Generator | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """``n`` sequences sampled in one batch: ids (n, T) starting with ``<`` and a mask.
+
+        The mask covers ``<`` through the first ``>``; a row that never emits ``>`` is cut at
+        ``max_length`` tokens (its SMILES is then treated as invalid by the callers).
+        """
+        state = self.initial_state(n)
+        token = torch.full((n,), START_ID, dtype=torch.long)
+        ids = [token]
+        alive = torch.ones(n, dtype=torch.bool)
+        masks = [alive.clone()]
+        for _ in range(self.config.max_length + 1):
+            logits, state = self.step(token, state)
+            token = torch.multinomial(F.softmax(logits, dim=-1), 1, generator=generator)[:, 0]
+            token = torch.where(alive, token, torch.full_like(token, END_ID))
+            ids.append(token)
+            masks.append(alive.clone())
+            alive = alive & (token != END_ID)
+            if not alive.any():
+                break
+        return torch.stack(ids, 1).numpy(), torch.stack(masks, 1).numpy()
+
+
+def save(model: StackGRU, path, meta: dict | None = None) -> None:
+    torch.save({"config": model.config.to_dict(), "state_dict": model.state_dict(),
+                "meta": meta or {}}, path)
+
+
+def load(path) -> tuple[StackGRU, dict]:
+    blob = torch.load(path, map_location="cpu", weights_only=True)
+    model = StackGRU(GeneratorConfig(**blob["config"]))
+    model.load_state_dict(blob["state_dict"])
+    return model, blob.get("meta", {})
