@@ -126,7 +126,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     from sreinforce.algorithms.base import Agent
 
     agent = Agent.load(args.run_dir)
-    policy = agent.policy(args.policy)
+    policy = (_symbolic_file(args.run_dir, "policy.json") if args.policy == "symbolic"
+              else agent.policy("nn"))
     result = agent.evaluate(args.episodes, greedy=args.greedy, policy=policy, seed=args.seed)
     if args.json:
         print(json.dumps(result))
@@ -137,7 +138,94 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _load(run_dir: str):
+    from sreinforce.algorithms.base import Agent
+
+    return Agent.load(run_dir)
+
+
+def _symbolic_file(run_dir: str, name: str):
+    from sreinforce.policies.symbolic import SymbolicPolicy
+    from sreinforce.runio import read_json
+
+    path = Path(run_dir) / name
+    if not path.exists():
+        raise UserError(f"'{path}' does not exist: train with --algo s-reinforce "
+                        "or run 'sreinforce distill' first")
+    try:
+        return SymbolicPolicy.from_json(read_json(path))
+    except (ValueError, KeyError, TypeError) as exc:
+        raise UserError(f"'{path}' is not a valid symbolic policy: {exc}") from None
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    policy = _symbolic_file(args.run_dir, args.policy_file)
+    if args.format == "latex":
+        text = policy.latex() + "\n"
+    elif args.format == "python":
+        text = policy.python()
+    else:
+        text = json.dumps(policy.to_json(), indent=2, sort_keys=True) + "\n"
+    if args.output:
+        from sreinforce.runio import atomic_write
+        atomic_write(Path(args.output), text)
+        print(f"wrote {args.output}")
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+def cmd_play(args: argparse.Namespace) -> int:
+    import os
+
+    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")  # rgb_array needs no display
+    import imageio.v2 as imageio
+    import numpy as np
+
+    from sreinforce.algorithms.rollout import rollout
+
+    agent = _load(args.run_dir)
+    policy = (_symbolic_file(args.run_dir, "policy.json") if args.policy == "symbolic"
+              else agent.policy("nn"))
+    env = agent._make_env(render_mode="rgb_array")
+    frames = []
+
+    class _Recorder:
+        def sample(self, obs, rng):
+            frames.append(env.render())
+            return policy.sample(obs, rng)
+
+        def greedy(self, obs):
+            frames.append(env.render())
+            return policy.greedy(obs)
+
+    traj = rollout(env, _Recorder(), args.seed, np.random.default_rng(args.seed),
+                   greedy=args.greedy)
+    frames.append(env.render())
+    imageio.mimsave(args.gif, frames[:: args.every], duration=1000 / 30 * args.every, loop=0)
+    print(f"return {traj.ret:.2f} over {traj.length} steps; wrote {args.gif}")
+    return 0
+
+
+def cmd_distill(args: argparse.Namespace) -> int:
+    from sreinforce.algorithms.offline import distill
+    from sreinforce.algorithms.s_reinforce import SReinforce
+    from sreinforce.runio import write_json
+
+    agent = SReinforce.load(args.run_dir)
+    policy, report = distill(agent, episodes=args.episodes)
+    write_json(Path(args.run_dir) / "policy_distilled.json", policy.to_json())
+    write_json(Path(args.run_dir) / "distill.json", report)
+    print(policy)
+    for key in ("symbolic_eval", "symbolic_eval_greedy"):
+        e = report[key]
+        print(f"{key}: {e['mean']:.2f} +- {e['std']:.2f} over {e['episodes']} episodes")
+    print(f"wrote {Path(args.run_dir) / 'policy_distilled.json'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from sreinforce.experiments.cli import add_commands as _add_experiment_commands
     parser = _Parser(prog="sreinforce", description="Interpretable RL with S-REINFORCE.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
@@ -163,8 +251,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the sampling RNG")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("export", help="export the symbolic policy")
+    p.add_argument("run_dir")
+    p.add_argument("--format", choices=("latex", "python", "json"), default="python")
+    p.add_argument("--policy-file", default="policy.json",
+                   help="policy.json (online) or policy_distilled.json (offline)")
+    p.add_argument("--output", default=None, help="file to write (default: stdout)")
+    p.set_defaults(func=cmd_export)
+
+    p = sub.add_parser("play", help="render one episode to a GIF")
+    p.add_argument("run_dir")
+    p.add_argument("--policy", choices=("nn", "symbolic"), default="symbolic")
+    p.add_argument("--greedy", action="store_true")
+    p.add_argument("--gif", required=True)
+    p.add_argument("--seed", type=int, default=0, help="env seed of the episode")
+    p.add_argument("--every", type=int, default=2, help="keep every Nth frame")
+    p.set_defaults(func=cmd_play)
+
+    p = sub.add_parser("distill", help="fit formulas offline on states of the trained NN")
+    p.add_argument("run_dir")
+    p.add_argument("--episodes", type=int, default=20, help="NN rollouts to collect states")
+    p.set_defaults(func=cmd_distill)
     from sreinforce.chem.cli import add_commands as _add_chem_commands
     _add_chem_commands(sub)
+    _add_experiment_commands(sub)
     return parser
 
 

@@ -1,0 +1,50 @@
+"""Offline distillation: fit formulas after training, on states visited by the trained NN.
+
+Online distillation (during training) sees one trajectory per fit; this sees many, so the two
+can be compared on the same run (``sreinforce distill DIR``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from sreinforce.algorithms.distill import fit_one, r2_score, regressor_params, sr_seed
+from sreinforce.algorithms.rollout import rollout
+from sreinforce.policies.symbolic import SymbolicPolicy
+from sreinforce.symbolic.expression import Expression
+
+DISTILL_SEED_BASE = 30_000
+
+
+def distill(agent: Any, episodes: int = 20, max_rows: int = 2000) -> tuple[SymbolicPolicy,
+                                                                               dict[str, Any]]:
+    """Fit one SR per output on states from ``episodes`` NN rollouts (env seeds 30000+i)."""
+    c = agent.config
+    policy = agent.policy("nn")
+    states = [rollout(agent.env, policy, DISTILL_SEED_BASE + i,
+                      np.random.default_rng([c.seed, DISTILL_SEED_BASE + i, 3])).obs
+              for i in range(episodes)]
+    X = np.concatenate(states).astype(np.float64)
+    rng = np.random.default_rng([c.seed, DISTILL_SEED_BASE])
+    if len(X) > max_rows:
+        X = X[np.sort(rng.choice(len(X), max_rows, replace=False))]
+    Y = agent._targets(X)
+    exprs, fits = {}, []
+    for k, name in enumerate(agent.output_names):
+        result = fit_one({"X": X, "y": Y[:, k], "seed": sr_seed(c.seed, 0, k),
+                          "params": regressor_params(c, warm=False)})
+        expr = Expression.from_json(result["expression"])
+        exprs[name] = expr
+        fits.append({"output": name, "r2_train": r2_score(Y[:, k], expr.evaluate(X)),
+                     "complexity": expr.complexity, "formula": str(expr),
+                     "seconds": result["seconds"]})
+    s = agent.space
+    sym = SymbolicPolicy(exprs, s["discrete"], s["n_actions"] if s["discrete"] else s["act_dim"],
+                         outputs=c.discrete_outputs, prob_rule=c.prob_rule, prob_eps=c.prob_eps,
+                         std_floor=c.std_floor, low=s.get("low"), high=s.get("high"))
+    report = {"episodes": episodes, "rows": int(len(X)), "fits": fits,
+              "symbolic_eval": agent.evaluate(greedy=False, policy=sym),
+              "symbolic_eval_greedy": agent.evaluate(greedy=True, policy=sym)}
+    return sym, report
