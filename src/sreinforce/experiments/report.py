@@ -356,10 +356,12 @@ def render_markdown(report: dict[str, Any]) -> str:
             f" | {_pm(algos.get('reinforce', {}).get('final_return'))}"
             f" | {_pm(dict(zip(('mean', 'std'), paper[2], strict=True)), 3) if paper else '-'}"
             f" | {formula} ({best['seed'] if best else '-'}) | {_pm(fresh)} |")
-    lines += ["", "The paper's environment for lunarlander is LunarLanderContinuous-v2; gymnasium "
-              "1.x only has v3 (same dynamics, wider observation bounds, a determinism fix).",
-              "The best symbolic policy is chosen on env seeds 10000+i (greedy) and reported on "
-              f"a fresh block of {report['fresh_episodes']} episodes, env seeds 20000+i.", "",
+    if "lunarlander" in report["presets"]:
+        lines += ["", "The paper's lunarlander is LunarLanderContinuous-v2; gymnasium 1.x only "
+                  "has v3 (same dynamics, wider observation bounds, a determinism fix)."]
+    lines += ["", "The best symbolic policy is chosen on env seeds 10000+i (greedy) and "
+              f"reported on a fresh block of {report['fresh_episodes']} episodes, env seeds "
+              "20000+i.", "",
               "## Every algo: NN and formula alone", "",
               "Evaluations: per-seed means on env seeds 10000+i (`summary.json`), then mean +- std "
               "over seeds. SR share = SR engine seconds / run wall seconds. Fidelity: median "
