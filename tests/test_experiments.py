@@ -16,6 +16,7 @@ from sreinforce.experiments.report import (
     build_report,
     fidelity,
     goals,
+    load_policy,
     load_runs,
     moving_average,
 )
@@ -118,6 +119,16 @@ def test_report_files_and_figures_not_blank(fake_experiment, tmp_path):
     assert "198.00 +- 1.00" in md and "198.096 +- 2.174" in md and "188.596 +- 8.080" in md
     pixels = imread(out / "cartpole.png")
     assert pixels.ndim == 3 and pixels[..., :3].var() > 0.001
+
+
+def test_gaussian_policy_json_loads_in_output_order(tmp_path):
+    env = make_env("LunarLanderContinuous-v3")
+    policy = SymbolicPolicy.from_formulas(["s0", "0.5", "s1", "0.2"], env.action_space)
+    write_json(tmp_path / "policy.json", policy.to_json())  # sorts keys: mu, mu, sigma, sigma
+    loaded = load_policy(tmp_path / "policy.json")
+    assert list(loaded.expressions) == ["mu(a0)", "sigma(a0)", "mu(a1)", "sigma(a1)"]
+    obs = np.linspace(-1, 1, 8)
+    np.testing.assert_allclose(loaded.greedy(obs), policy.greedy(obs))
 
 
 # --- planning and errors ------------------------------------------------------------------------

@@ -150,6 +150,18 @@ def evaluate_formulas(policy: Any, config: dict[str, Any], episodes: int,
             "sampling": evaluate(env, policy, episodes, greedy=False, seed_base=seed_base)}
 
 
+def load_policy(path: Path):
+    """A run's policy.json; its formulas are put back in output order first (write_json sorts
+    keys, so mu(a0), mu(a1), sigma(a0).. would not match mu(a0), sigma(a0), ..)."""
+    from sreinforce.policies.symbolic import SymbolicPolicy, output_names
+
+    data = read_json(path)
+    names = [n for n in output_names(data["discrete"], data["n"], data["outputs"])
+             if n in data["expressions"]]
+    data["expressions"] = {n: data["expressions"][n] for n in names}
+    return SymbolicPolicy.from_json(data)
+
+
 def _policy_from(formulas: list[str], config: dict[str, Any]):
     from sreinforce.policies.symbolic import SymbolicPolicy
 
@@ -265,8 +277,7 @@ def build_report(exp_dir: Path, out: Path | None = None, episodes: int = 100,
             best = best_symbolic([r for r in pruns if r["algo"] == algo])
             if best is None:
                 continue
-            from sreinforce.policies.symbolic import SymbolicPolicy
-            policy = SymbolicPolicy.from_json(read_json(best["dir"] / "policy.json"))
+            policy = load_policy(best["dir"] / "policy.json")
             entry["best_symbolic"][algo] = {
                 "seed": best["seed"], "expressions": best["summary"]["expressions"],
                 "chosen_on": {"seed_base": 10_000,
