@@ -18,7 +18,7 @@ def _threads() -> None:
     torch.set_num_threads(1)
 
 
-def _labels(kind: str, corpus: list[str]) -> tuple[list[str], "object"]:
+def _labels(kind: str, corpus: list[str]) -> tuple[list[str], object]:
     import numpy as np
 
     from sreinforce.chem.molecules import crippen_logp

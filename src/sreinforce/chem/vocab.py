@@ -56,7 +56,11 @@ def decode(ids: Iterable[int]) -> str:
 
 def pad_batch(smiles: list[str]) -> tuple[np.ndarray, np.ndarray]:
     """Encoded SMILES padded with ``>`` into (B, T) int64 ids and a (B, T) bool mask."""
-    seqs = [encode(s) for s in smiles]
+    return pad_ids([encode(s) for s in smiles])
+
+
+def pad_ids(seqs: list) -> tuple[np.ndarray, np.ndarray]:
+    """Token-id sequences padded with ``>`` into (B, T) int64 ids and a (B, T) bool mask."""
     T = max(len(s) for s in seqs)
     ids = np.full((len(seqs), T), END_ID, dtype=np.int64)
     mask = np.zeros((len(seqs), T), dtype=bool)

@@ -1,0 +1,97 @@
+"""Figures and report.md of a `sreinforce chem train` run."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sreinforce.runio import read_csv, read_json
+
+
+def _curve(rows: list[dict], key: str) -> tuple[np.ndarray, np.ndarray]:
+    pts = [(int(r["iteration"]), float(r[key])) for r in rows if r.get(key) not in (None, "")]
+    return np.array([p[0] for p in pts]), np.array([p[1] for p in pts])
+
+
+def plot_rewards(path: Path, runs: dict[str, list[dict]]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    for name, rows in runs.items():
+        for ax, key in zip(axes, ("policy_reward", "monitor_reward"), strict=True):
+            x, y = _curve(rows, key)
+            ax.plot(x, y, label=name)
+    axes[0].set_title("mean reward of the policy-gradient batches")
+    axes[1].set_title("mean reward of the monitoring samples")
+    for ax in axes:
+        ax.set_xlabel("iteration (15 policy steps each)")
+        ax.set_ylabel("reward")
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_logp(path: Path, before: list[dict], after: list[dict], low: float, high: float,
+              title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
+    bins = np.linspace(-4, 10, 57)
+    for ax, key, name in zip(axes, ("predicted_logp", "crippen_logp"),
+                             ("predictor logP", "RDKit Crippen logP"), strict=True):
+        for rows, label in ((before, "pretrained"), (after, "fine-tuned")):
+            v = [r[key] for r in rows if r["valid"]]
+            ax.hist(np.clip(v, bins[0], bins[-1]), bins=bins, alpha=0.55, label=label,
+                    density=True)
+        ax.axvspan(low, high, color="green", alpha=0.08)
+        ax.set_xlabel(name)
+        ax.legend()
+    axes[0].set_ylabel("density (valid molecules)")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_report(out: Path, summary: dict[str, Any], rows: list[dict], before: list[dict],
+                 after: list[dict], config: Any, compare: Path | None = None) -> None:
+    runs = {config.algo: rows}
+    if compare is not None and (compare / "iterations.csv").exists():
+        other = read_json(compare / "config.json")["config"]["algo"]
+        runs = {other: read_csv(compare / "iterations.csv"), config.algo: rows}
+    plot_rewards(out / "reward.png", runs)
+    plot_logp(out / "logp.png", before, after, config.logp_low, config.logp_high,
+              f"{config.algo}, predictor: {config.predictor}")
+    b, a = summary["before"], summary["after"]
+    lines = [f"# {config.algo} run ({config.predictor} predictor)", "",
+             f"{config.n_iterations} iterations x {config.n_policy} policy steps x "
+             f"{config.n_policy_replay} molecules; {config.n_to_generate} molecules per "
+             f"evaluation; fine-tuning took {summary['finetune_seconds'] / 60:.1f} min.", "",
+             "| metric | pretrained | fine-tuned |", "|---|---|---|"]
+    for key in ("validity", "uniqueness", "novelty", "in_range_rdkit", "in_range_predictor"):
+        lines.append(f"| {key} | {b[key]:.1%} | {a[key]:.1%} |")
+    for key in ("heavy_atoms_mean", "crippen_logp_mean", "predicted_logp_mean", "mean_reward"):
+        lines.append(f"| {key} | {b[key]:.2f} | {a[key]:.2f} |")
+    lines += ["", f"Corpus mean heavy atoms: {summary['corpus_heavy_atoms_mean']:.2f}. "
+              f"Final policy reward (mean of the last 5 iterations): "
+              f"{summary['final_reward']:.2f}; max {summary['max_policy_reward']:.2f}. "
+              f"Capped replay slots: {summary['capped_total']}. Share of steps whose state "
+              f"changed (fine-tuned valid samples): {summary['state_changed_share']:.1%}.", "",
+              "![reward](reward.png)", "", "![logP](logp.png)", "", "Sample molecules:", ""]
+    lines += [f"- `{s}`" for s in summary["sample_molecules"][:10]]
+    if "formulas_first_three" in summary:
+        lines += ["", "Formulas (log pi before the softmax) of the first three tokens:", ""]
+        lines += [f"- {k}: `{v}`" for k, v in summary["formulas_first_three"].items()]
+        s = summary["symbolic_policy_alone"]
+        lines += ["", f"Symbolic policy alone (200 molecules): validity {s['validity']:.1%}, "
+                  f"mean reward {s['mean_reward']:.2f}."]
+    (out / "report.md").write_text("\n".join(lines) + "\n")

@@ -1,0 +1,427 @@
+"""ReLeaSE and S-ReLeaSE fine-tuning of the pretrained generator (docs/chem.md).
+
+Indices as in ReLeaSE's code and the paper: iterations ``it = 1..n_iterations``; in each,
+``n_policy`` policy-gradient steps ``j = 1..n_policy``, each over ``n_policy_replay`` molecules;
+then ``n_to_generate`` molecules are sampled for monitoring. S-ReLeaSE fits the 45 SRs at the
+end of iteration ``it >= sr_start`` with ``it % sr_every == 0`` on the last policy step's
+states and log pi_theta, and samples the first policy step of an iteration ``it >= is_start``
+with ``it % sr_every == 0`` from the latest formulas, with the IS loss.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from sreinforce.algorithms.distill import Fitter, r2_score, sr_seed
+from sreinforce.algorithms.losses import is_loss
+from sreinforce.chem.generator import StackGRU
+from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy
+from sreinforce.chem.vocab import END_ID, decode, in_alphabet, pad_ids
+from sreinforce.errors import UserError
+from sreinforce.runio import CsvLog
+from sreinforce.symbolic.expression import Expression
+
+RewardFn = Callable[[list[str]], np.ndarray]
+ITERATION_COLUMNS = ("iteration", "policy_reward", "monitor_reward", "monitor_valid",
+                     "monitor_in_range", "monitor_logp_mean", "capped", "is_steps",
+                     "is_ratio_mean", "is_ratio_max", "is_ess", "is_clip_frac", "is_valid",
+                     "seconds", "sr_wait_seconds")
+
+
+@dataclass
+class ReleaseConfig:
+    """Hyperparameters; names follow ReLeaSE's code (n_policy ...) and the paper (SR settings)."""
+
+    algo: str = "release"
+    """'release' (policy gradient) or 's-release' (plus 45 SRs, IS steps from the formulas)."""
+    predictor: str = "crippen"
+    """Shipped predictor giving the reward: 'crippen' or 'experimental' labels."""
+    n_iterations: int = 50
+    """Outer iterations (ReLeaSE n_iterations)."""
+    n_policy: int = 15
+    """Policy-gradient steps per iteration (ReLeaSE n_policy); 50 x 15 = 750 episodes."""
+    n_policy_replay: int = 10
+    """Molecules per policy-gradient step (ReLeaSE n_policy_replay / n_batch)."""
+    n_to_generate: int = 1000
+    """Molecules sampled after each iteration for monitoring."""
+    gamma: float = 0.97
+    """Discount: token t of a molecule with reward R gets weight R * gamma^t (ReLeaSE's code)."""
+    lr: float = 1e-4
+    """Adam learning rate of the fine-tuning (ReLeaSE: Adadelta 0.001)."""
+    grad_clip: float = 3.0
+    """Gradient-norm clip of each step (ReLeaSE's grad_clipping option)."""
+    reward_in: float = 11.0
+    """Reward when the predicted logP is in (logp_low, logp_high)."""
+    reward_out: float = 1.0
+    """Reward of a valid molecule outside the range."""
+    reward_invalid: float = 0.0
+    """Reward of an invalid SMILES."""
+    logp_low: float = 1.0
+    logp_high: float = 4.0
+    max_tries: int = 20
+    """Resampling cap: a replay slot whose molecule still has reward 0 after this many
+    samples is kept with reward 0 and counted in ``capped`` (ReLeaSE loops forever)."""
+    sr_population: int = 500
+    sr_generations: int = 20
+    """GP generations per fit (not in the paper; chosen from a measured fit, docs/chem.md)."""
+    sr_tournament: int = 20
+    sr_p_crossover: float = 0.7
+    sr_p_subtree: float = 0.1
+    sr_p_hoist: float = 0.05
+    sr_p_point: float = 0.1
+    sr_parsimony: float = 0.005
+    sr_functions: tuple = ("add", "sub", "mul", "div", "cos")
+    sr_max_length: int = 30
+    sr_start: int = 5
+    """First iteration whose end fits the SRs."""
+    sr_every: int = 5
+    """Fit and IS period in iterations."""
+    is_start: int = 11
+    """IS on the first policy step of iterations >= is_start with it % sr_every == 0 (15, 20..)."""
+    is_clip: float = 10.0
+    """Clip of the per-token IS ratios pi_theta / pi_sym (0 = none)."""
+    sr_sync: bool = False
+    """Fit in line instead of in the background worker."""
+    seed: int = 0
+    extra: dict = field(default_factory=dict)
+    """Free-form notes stored with the config."""
+
+    def validate(self) -> ReleaseConfig:
+        if self.algo not in ("release", "s-release"):
+            raise UserError(f"algo must be release or s-release, got '{self.algo}'")
+        if self.predictor not in ("crippen", "experimental"):
+            raise UserError(f"predictor must be crippen or experimental, got '{self.predictor}'")
+        for name in ("n_iterations", "n_policy", "n_policy_replay", "n_to_generate",
+                     "max_tries", "sr_every", "sr_start"):
+            if getattr(self, name) < 1:
+                raise UserError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not 0 < self.gamma <= 1:
+            raise UserError(f"gamma must be in (0, 1], got {self.gamma}")
+        return self
+
+    def sr_params(self) -> dict[str, Any]:
+        return dict(backend="operon", population_size=self.sr_population,
+                    generations=self.sr_generations, tournament_size=self.sr_tournament,
+                    p_crossover=self.sr_p_crossover, p_subtree_mutation=self.sr_p_subtree,
+                    p_hoist_mutation=self.sr_p_hoist, p_point_mutation=self.sr_p_point,
+                    parsimony_coefficient=self.sr_parsimony,
+                    function_set=tuple(self.sr_functions), max_length=self.sr_max_length)
+
+
+def logp_reward(predict: Callable[[list[str]], np.ndarray], config: ReleaseConfig) -> RewardFn:
+    """ReLeaSE's reward: reward_in if low < predicted logP < high, else reward_out; invalid: 0."""
+    from sreinforce.chem.molecules import is_valid
+
+    def reward(smiles: list[str]) -> np.ndarray:
+        r = np.full(len(smiles), config.reward_invalid)
+        valid = [i for i, s in enumerate(smiles) if in_alphabet(s) and is_valid(s)]
+        if valid:
+            logp = predict([smiles[i] for i in valid])
+            inside = (logp > config.logp_low) & (logp < config.logp_high)
+            r[valid] = np.where(inside, config.reward_in, config.reward_out)
+        return r
+    return reward
+
+
+def finished_smiles(seq: np.ndarray) -> str:
+    """The SMILES of a sampled sequence, or '' when it never reached ``>``."""
+    return decode(seq) if END_ID in seq[1:] else ""
+
+
+def nn_sample(model: StackGRU, n: int, gen: torch.Generator) -> tuple[list[np.ndarray], None]:
+    ids, mask = model.sample(n, generator=gen)
+    return [row[m] for row, m in zip(ids, mask, strict=True)], None
+
+
+def replay_batch(sample: Callable[[int], tuple[list[np.ndarray], list | None]],
+                 reward_fn: RewardFn, n: int, max_tries: int) -> dict[str, Any]:
+    """``n`` molecules, each resampled until its reward is non-zero, at most max_tries times.
+
+    Sampling is batched: rounds of ``n`` samples fill the open slots in order. A slot still
+    open after ``max_tries`` rounds keeps its last (zero-reward) sample and is counted capped.
+    """
+    seqs: list[Any] = [None] * n
+    behav: list[Any] = [None] * n
+    rewards = np.zeros(n)
+    open_slots = list(range(n))
+    for _ in range(max_tries):
+        cand, cand_logp = sample(n)
+        r = reward_fn([finished_smiles(s) for s in cand])
+        order = np.argsort(r == 0, kind="stable")  # non-zero first
+        still = []
+        for slot, k in zip(open_slots, order, strict=False):
+            seqs[slot], rewards[slot] = cand[k], r[k]
+            behav[slot] = None if cand_logp is None else cand_logp[k]
+            if r[k] == 0:
+                still.append(slot)
+        open_slots = still + open_slots[len(order):]
+        if not open_slots:
+            break
+    return {"seqs": seqs, "behavior_logp": behav, "rewards": rewards,
+            "capped": len(open_slots)}
+
+
+def discounted_weights(rewards: np.ndarray, mask: np.ndarray, gamma: float) -> np.ndarray:
+    """R_b * gamma^t for predicted token t of molecule b (ReLeaSE's code), 0 where padded."""
+    t = np.arange(mask.shape[1])
+    return rewards[:, None] * gamma ** t[None, :] * mask
+
+
+def policy_step(model: StackGRU, opt: torch.optim.Optimizer, batch: dict[str, Any],
+                config: ReleaseConfig, use_is: bool) -> dict[str, float]:
+    """One policy-gradient step: L = -(1/B) sum_b sum_t w_bt log pi_theta (or its IS form)."""
+    ids, mask = pad_ids(batch["seqs"])
+    ids_t, mask_t = torch.from_numpy(ids), torch.from_numpy(mask)
+    logp = model.token_logp(ids_t, mask_t)
+    tmask = mask[:, 1:]
+    w = torch.from_numpy(discounted_weights(batch["rewards"], tmask, config.gamma)).float()
+    B = len(batch["seqs"])
+    stats: dict[str, float] = {}
+    if use_is:
+        sel = torch.from_numpy(tmask)
+        behavior = torch.from_numpy(np.concatenate(batch["behavior_logp"])).float()
+        loss, stats = is_loss(logp[sel], behavior, w[sel], config.is_clip)
+        loss = loss / B
+    else:
+        loss = -(logp * w).sum() / B
+    opt.zero_grad()
+    loss.backward()
+    torch.nn.utils.clip_grad_norm_(model.parameters(), config.grad_clip)
+    opt.step()
+    return {"loss": float(loss.detach()), **stats}
+
+
+def sr_requests(model: StackGRU, seqs: list[np.ndarray], rewards: np.ndarray,
+                config: ReleaseConfig, iteration: int) -> tuple[list[dict], dict[str, Any]]:
+    """45 fit requests: states of the valid molecules -> log pi_theta(k | s_t), k = 0..44."""
+    from sreinforce.chem.molecules import prefix_states
+
+    keep = [s for s, r in zip(seqs, rewards, strict=True) if r != 0]
+    if not keep:
+        return [], {}
+    X = np.concatenate([prefix_states(finished_smiles(s)) for s in keep])
+    ids, mask = pad_ids(keep)
+    with torch.no_grad():
+        logits = F.log_softmax(model(torch.from_numpy(ids)), dim=-1).double().numpy()
+    Y = logits[mask[:, 1:]]
+    params = config.sr_params()
+    changed = float(np.mean(np.any(X[1:] != X[:-1], axis=1))) if len(X) > 1 else 0.0
+    reqs = [{"params": params, "seed": sr_seed(config.seed, iteration, k), "X": X,
+             "y": Y[:, k], "warm": None} for k in range(Y.shape[1])]
+    return reqs, {"rows": len(X), "state_changed_share": changed, "X": X, "Y": Y}
+
+
+def generator_lr_opt(model: StackGRU, config: ReleaseConfig) -> torch.optim.Optimizer:
+    return torch.optim.Adam(model.parameters(), lr=config.lr)
+
+
+def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
+             monitor: Callable[[StackGRU, int], dict[str, float]] | None = None,
+             log: Callable[[str], None] = print, out: Path | None = None) -> dict[str, Any]:
+    """The ReLeaSE loop (Algorithm 1's schedule for S-ReLeaSE); returns curves and formulas."""
+    config.validate()
+    torch.manual_seed(config.seed)
+    gen = torch.Generator().manual_seed(config.seed)
+    np_rng = np.random.default_rng(config.seed)
+    opt = generator_lr_opt(model, config)
+    s_release = config.algo == "s-release"
+    fitter = Fitter(sync=config.sr_sync) if s_release else None
+    fit_data: dict[int, dict[str, Any]] = {}
+    fits: list[dict[str, Any]] = []
+    formulas: list[Expression] | None = None
+    rows, start = [], time.time()
+    csv = CsvLog(out / "iterations.csv", ITERATION_COLUMNS) if out else None
+    try:
+        for it in range(1, config.n_iterations + 1):
+            t0, sr_wait = time.time(), 0.0
+            # The formulas fitted at iteration it - sr_every are used at iteration it.
+            if s_release and fitter.has(it - config.sr_every):
+                w0 = time.time()
+                formulas, fit_info = _collect(fitter, it - config.sr_every, fit_data)
+                fits.append(fit_info)
+                sr_wait = time.time() - w0
+            policy_rewards, capped, is_stats = [], 0, {}
+            for j in range(1, config.n_policy + 1):
+                use_is = (s_release and j == 1 and it >= config.is_start
+                          and it % config.sr_every == 0 and formulas is not None)
+                if use_is:
+                    policy = SymbolicTokenPolicy(formulas)
+                    sampler = lambda n, p=policy: p.sample(n, model.config.max_length, np_rng)  # noqa: E731
+                else:
+                    sampler = lambda n: nn_sample(model, n, gen)  # noqa: E731
+                batch = replay_batch(sampler, reward_fn, config.n_policy_replay, config.max_tries)
+                stats = policy_step(model, opt, batch, config, use_is)
+                policy_rewards.append(float(batch["rewards"].mean()))
+                capped += batch["capped"]
+                if use_is:
+                    is_stats = {k: stats[k] for k in stats if k.startswith("is_")}
+                    is_stats["is_valid"] = float(np.mean(batch["rewards"] != 0))
+                if (j == config.n_policy and s_release and it >= config.sr_start
+                        and it % config.sr_every == 0):
+                    reqs, info = sr_requests(model, batch["seqs"], batch["rewards"], config, it)
+                    if reqs:
+                        fitter.submit(it, reqs)
+                        fit_data[it] = info
+            row = {"iteration": it, "policy_reward": float(np.mean(policy_rewards)),
+                   "capped": capped, "is_steps": int(bool(is_stats)), **is_stats,
+                   "sr_wait_seconds": sr_wait}
+            if monitor is not None:
+                row.update(monitor(model, it))
+            row["seconds"] = time.time() - t0
+            rows.append(row)
+            if csv:
+                csv.write(row)
+            log(f"iteration {it}: policy reward {row['policy_reward']:.2f}"
+                + (f", monitor reward {row['monitor_reward']:.2f}, valid "
+                   f"{row['monitor_valid']:.1%}, in range {row['monitor_in_range']:.1%}"
+                   if "monitor_reward" in row else "")
+                + (f", capped {capped}" if capped else "")
+                + (f", IS ratio mean {is_stats['is_ratio_mean']:.3g}" if is_stats else ""))
+        if s_release:
+            for pending in sorted(fit_data):
+                formulas, fit_info = _collect(fitter, pending, fit_data)
+                fits.append(fit_info)
+    finally:
+        if fitter:
+            fitter.close()
+        if csv:
+            csv.close()
+    return {"rows": rows, "fits": fits, "formulas": formulas,
+            "seconds": time.time() - start}
+
+
+def _collect(fitter: Fitter, it: int, fit_data: dict[int, dict[str, Any]]
+             ) -> tuple[list[Expression], dict[str, Any]]:
+    """Formulas of fit ``it`` and their fidelity on the data they were fitted on."""
+    results = fitter.result(it)
+    info = fit_data.pop(it)
+    exprs = [Expression.from_json(r["expression"]) for r in results]
+    X, Y = info["X"], info["Y"]
+    r2 = [r2_score(Y[:, k], np.broadcast_to(np.asarray(e.evaluate(X), float), (len(X),)))
+          for k, e in enumerate(exprs)]
+    lp = SymbolicTokenPolicy(exprs).log_probs(X)
+    kl = float(np.mean(np.sum(np.exp(Y) * (Y - lp), axis=1)))
+    return exprs, {"iteration": it, "rows": info["rows"],
+                   "state_changed_share": info["state_changed_share"],
+                   "r2_median": float(np.median(r2)), "kl_nn_to_sym": kl,
+                   "fit_seconds": float(sum(r["seconds"] for r in results)),
+                   "formulas": [str(e) for e in exprs]}
+
+
+def config_dict(config: ReleaseConfig) -> dict[str, Any]:
+    d = dataclasses.asdict(config)
+    d["sr_functions"] = list(d["sr_functions"])
+    return d
+
+
+def _sample_smiles(model: StackGRU, n: int, gen: torch.Generator) -> list[str]:
+    seqs, _ = nn_sample(model, n, gen)
+    return [finished_smiles(s) for s in seqs]
+
+
+def run(config: ReleaseConfig, out: Path, generator: str | None = None,
+        compare: str | None = None, log: Callable[[str], None] = print) -> dict[str, Any]:
+    """``sreinforce chem train``: fine-tune, evaluate before/after, write the run directory."""
+    from sreinforce.chem import weights
+    from sreinforce.chem.evaluate import corpus_stats, describe
+    from sreinforce.chem.report import write_report
+    from sreinforce.chem.vocab import load_corpus
+
+    config.validate()
+    out = Path(out)
+    if (out / "summary.json").exists():
+        raise UserError(f"{out} already holds a finished run; choose another --out")
+    out.mkdir(parents=True, exist_ok=True)
+    for name in ("iterations.csv",):
+        (out / name).unlink(missing_ok=True)
+    model, gen_meta = weights.generator(generator)
+    predictor, pred_meta = weights.predictor(config.predictor)
+    corpus = tuple(load_corpus())
+    corpus_canon, corpus_heavy = corpus_stats(corpus)
+    write_json(out / "config.json", {"config": config_dict(config), "generator": generator
+                                     or "shipped", "generator_steps": gen_meta.get("steps")})
+    reward_fn = logp_reward(predictor.predict, config)
+    eval_gen = torch.Generator().manual_seed(config.seed + 1)
+
+    def metrics(smiles: list[str]) -> tuple[dict[str, float], list[dict]]:
+        m, rows = describe(smiles, predictor.predict, corpus_canon, config.logp_low,
+                           config.logp_high)
+        m["mean_reward"] = float(reward_fn(smiles).mean())
+        return m, rows
+
+    t0 = time.time()
+    before, before_rows = metrics(_sample_smiles(model, config.n_to_generate, eval_gen))
+    log(f"before: valid {before['validity']:.1%}, in range (RDKit) {before['in_range_rdkit']:.1%}")
+
+    def monitor(m: StackGRU, it: int) -> dict[str, float]:
+        smiles = _sample_smiles(m, config.n_to_generate, eval_gen)
+        r = reward_fn(smiles)
+        valid = r != config.reward_invalid
+        logp = predictor.predict([s for s, v in zip(smiles, valid, strict=True) if v])
+        inside = (logp > config.logp_low) & (logp < config.logp_high)
+        return {"monitor_reward": float(r.mean()), "monitor_valid": float(valid.mean()),
+                "monitor_in_range": float(inside.mean()) if len(logp) else 0.0,
+                "monitor_logp_mean": float(logp.mean()) if len(logp) else None}
+
+    result = finetune(model, reward_fn, config, monitor=monitor, log=log, out=out)
+    after, after_rows = metrics(_sample_smiles(model, config.n_to_generate, eval_gen))
+    log(f"after: valid {after['validity']:.1%}, in range (RDKit) {after['in_range_rdkit']:.1%}")
+    from sreinforce.chem.molecules import prefix_states
+
+    changed = [np.any(st[1:] != st[:-1], axis=1).mean()
+               for st in (prefix_states(r["smiles"]) for r in after_rows if r["valid"])]
+    summary: dict[str, Any] = {
+        "algo": config.algo, "predictor": config.predictor,
+        "predictor_held_r2": pred_meta.get("held_r2"),
+        "generator_pretrain_steps": gen_meta.get("steps"),
+        "corpus_size": len(corpus), "corpus_heavy_atoms_mean": corpus_heavy,
+        "before": before, "after": after,
+        "final_reward": float(np.mean([r["policy_reward"] for r in result["rows"][-5:]])),
+        "max_policy_reward": float(max(r["policy_reward"] for r in result["rows"])),
+        "capped_total": int(sum(r["capped"] for r in result["rows"])),
+        "state_changed_share": float(np.mean(changed)) if changed else None,
+        "finetune_seconds": result["seconds"], "total_seconds": time.time() - t0,
+        "sample_molecules": [r["smiles"] for r in after_rows if r["valid"]][:20],
+    }
+    if config.algo == "s-release" and result["formulas"] is not None:
+        from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy
+        from sreinforce.chem.vocab import TOKENS
+
+        write_json(out / "formulas.json", {
+            "tokens": list(TOKENS), "fits": result["fits"],
+            "final": [e.to_json() for e in result["formulas"]]})
+        sym = SymbolicTokenPolicy(result["formulas"])
+        seqs, _ = sym.sample(200, model.config.max_length, np.random.default_rng(config.seed))
+        sym_metrics, _ = metrics([finished_smiles(s) for s in seqs])
+        summary["symbolic_policy_alone"] = sym_metrics
+        summary["formulas_first_three"] = {repr(TOKENS[k]): str(result["formulas"][k])
+                                           for k in range(3)}
+        summary["fits"] = [{k: v for k, v in f.items() if k != "formulas"}
+                           for f in result["fits"]]
+    from sreinforce.chem.generator import save as save_generator
+
+    save_generator(model, out / "generator_finetuned.pt", {"finetuned_from": generator
+                                                           or "shipped"})
+    _write_samples(out / "samples_before.csv", before_rows)
+    _write_samples(out / "samples_after.csv", after_rows)
+    write_report(out, summary, result["rows"], before_rows, after_rows, config,
+                 compare=Path(compare) if compare else None)
+    write_json(out / "summary.json", summary)
+    return summary
+
+
+def _write_samples(path: Path, rows: list[dict]) -> None:
+    cols = ("smiles", "valid", "predicted_logp", "crippen_logp", "heavy_atoms")
+    log = CsvLog(path, cols)
+    for r in rows:
+        log.write(r)
+    log.close()
