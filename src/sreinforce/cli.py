@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from sreinforce.config import PRESET_NOTES, PRESETS, Config, from_preset
-from sreinforce.errors import UserError
+from sreinforce.errors import Interrupted, UserError
 
 _TUPLE_TYPES = {"hidden": int, "sr_functions": str}
 
@@ -84,9 +84,37 @@ def _default_out(config: Config) -> Path:
     return out
 
 
+def cmd_resume(args: argparse.Namespace) -> int:
+    from sreinforce.algorithms import registry
+    from sreinforce.algorithms.base import load_config
+    from sreinforce.runio import write_json
+
+    run_dir = Path(args.resume)
+    config = load_config(run_dir)
+    names = {f.name for f in dataclasses.fields(Config)}
+    given = {k: v for k, v in vars(args).items() if k in names - {"episodes", "preset"}}
+    if args.preset:
+        given["preset"] = args.preset
+    recorded = config.to_dict()
+    diffs = [f"{k} (run: {recorded[k]!r}, command line: {v!r})" for k, v in given.items()
+             if json.dumps(recorded[k]) != json.dumps(list(v) if isinstance(v, tuple) else v)]
+    if diffs:
+        raise UserError("--resume continues with the run's own config.json; only --episodes may "
+                        "change, these differ: " + "; ".join(diffs))
+    agent = registry()[config.algo].resume(run_dir, episodes=vars(args).get("episodes"))
+    if agent.remaining() > 0:
+        agent.learn(agent.remaining(), out=run_dir, progress=not args.quiet)
+    else:
+        write_json(run_dir / "summary.json", agent.summary())
+    _print_summary(run_dir)
+    return 0
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     from sreinforce.algorithms import registry
 
+    if getattr(args, "resume", None):
+        return cmd_resume(args)
     config = resolve_config(args)
     agents = registry()
     if config.algo not in agents:
@@ -236,6 +264,9 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--preset", choices=sorted(PRESETS), default=None)
         p.add_argument("--out", default=None, help="run directory (default: runs/<name>-...)")
         p.add_argument("--force", action="store_true", help="overwrite an existing run in --out")
+        if name == "train":
+            p.add_argument("--resume", metavar="DIR", default=None,
+                           help="continue DIR from its last checkpoint (--episodes may extend it)")
         p.add_argument("--quiet", action="store_true", help="no progress bar")
         add_config_flags(p)
         p.set_defaults(func=func)
@@ -285,7 +316,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return args.func(args)
     except UserError as exc:
         print(f"sreinforce: {exc}", file=sys.stderr)
-        return 2
+        return 130 if isinstance(exc, Interrupted) else 2
     except KeyboardInterrupt:
         print("sreinforce: interrupted", file=sys.stderr)
         return 130

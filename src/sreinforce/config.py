@@ -47,6 +47,8 @@ class Config:
                                    default=0)
     torch_threads: int = _help("torch intra-op threads, fixed so results do not depend on the "
                                "process that runs them", default=1)
+    checkpoint_every: int = _help("write checkpoint.pt every N episodes (0 = only at the end)",
+                                  default=50)
     eval_episodes: int = _help("fresh episodes (env seeds 10000+i) for the final evaluation",
                                default=100)
     # --- symbolic regression and importance sampling (S-REINFORCE only) ---
@@ -103,6 +105,7 @@ class Config:
             (self.max_episode_steps >= 0, "max_episode_steps must be >= 0"),
             (self.torch_threads >= 1, "torch_threads must be >= 1"),
             (self.eval_episodes >= 0, "eval_episodes must be >= 0"),
+            (self.checkpoint_every >= 0, "checkpoint_every must be >= 0"),
             (self.sr_every > 0, f"sr_every must be > 0, got {self.sr_every}"),
             (self.sr_start > 0, f"sr_start must be > 0, got {self.sr_start}"),
             (self.is_start >= self.sr_start,

@@ -3,3 +3,7 @@
 
 class UserError(ValueError):
     """A mistake the user can fix (bad flag, unknown environment, invalid run directory)."""
+
+
+class Interrupted(UserError):
+    """Training stopped by Ctrl-C after a checkpoint was written (CLI exit code 130)."""

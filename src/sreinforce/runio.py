@@ -66,8 +66,13 @@ class CsvLog:
         self._f.write(buf.getvalue())
         self._f.flush()
 
+    def size(self) -> int:
+        """Bytes written so far (every row is flushed)."""
+        return self._f.tell()
+
     def close(self) -> None:
-        self._f.close()
+        if not self._f.closed:
+            self._f.close()
 
 
 def read_csv(path: Path) -> list[dict[str, str]]:

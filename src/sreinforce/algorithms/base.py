@@ -7,7 +7,10 @@ REINFORCE uses the defaults; S-REINFORCE (s_reinforce.py) overrides them with Al
 
 from __future__ import annotations
 
+import os
+import signal
 import sys
+import threading
 import time
 from collections import deque
 from pathlib import Path
@@ -21,7 +24,7 @@ from sreinforce.algorithms.losses import mc_loss, normalize, returns_to_go
 from sreinforce.algorithms.rollout import Trajectory, episode_rng, episode_seed, evaluate, rollout
 from sreinforce.config import Config, from_preset
 from sreinforce.envs import make_env, space_info
-from sreinforce.errors import UserError
+from sreinforce.errors import Interrupted, UserError
 from sreinforce.policies.nn import PolicyNet
 from sreinforce.runio import (
     FORMAT_VERSION,
@@ -33,6 +36,7 @@ from sreinforce.runio import (
 )
 
 FINAL_WINDOW = 50  # final_return = mean of the last 50 training returns
+CHECKPOINT = "checkpoint.pt"
 
 
 class Agent:
@@ -118,50 +122,69 @@ class Agent:
 
     def learn(self, episodes: int | None = None, out: str | Path | None = None,
               progress: bool = True, force: bool = False) -> Agent:
-        """Train ``episodes`` more episodes (default: the config's); write a run dir to ``out``."""
+        """Train ``episodes`` more episodes (default: the config's); write a run dir to ``out``.
+
+        With ``out``, a checkpoint is written every ``checkpoint_every`` episodes and at the
+        end; Ctrl-C stops after the current episode, checkpoints and raises ``Interrupted``.
+        """
         n = self.config.episodes if episodes is None else int(episodes)
         if n <= 0:
             raise UserError(f"episodes must be > 0, got {n}")
         out_dir = Path(out) if out is not None else None
-        metrics = timing = None
+        logs: dict[str, CsvLog] = {}
         if out_dir is not None:
             self._prepare_out(out_dir, force)
-            metrics = CsvLog(out_dir / "metrics.csv", METRICS_COLUMNS)
-            timing = CsvLog(out_dir / "timing.csv", TIMING_COLUMNS)
-            self._open_logs(out_dir)
+            logs = {"metrics.csv": CsvLog(out_dir / "metrics.csv", METRICS_COLUMNS),
+                    "timing.csv": CsvLog(out_dir / "timing.csv", TIMING_COLUMNS),
+                    **self._open_logs(out_dir)}
         start = time.perf_counter()
         first, last = self.episode + 1, self.episode + n
         window: deque[float] = deque(maxlen=FINAL_WINDOW)
         window.extend(self.returns[-FINAL_WINDOW:])
+        every = self.config.checkpoint_every
         try:
-            with _Progress(n, enabled=progress) as bar:
+            with _Progress(n, enabled=progress) as bar, _StopOnSigint(out_dir) as sigint:
                 for episode in range(first, last + 1):
-                    result = self.train_episode(episode)
+                    try:
+                        result = self.train_episode(episode)
+                    except UserError as exc:
+                        if out_dir is None:
+                            raise
+                        self.checkpoint(out_dir, logs)
+                        raise UserError(f"{exc}; checkpoint of episode {self.episode} saved, "
+                                        f"resume with: sreinforce train --resume {out_dir}"
+                                        ) from None
                     self.episode = episode
                     self.returns.append(result["row"]["return"])
                     window.append(result["row"]["return"])
-                    if metrics is not None:
-                        metrics.write(result["row"])
-                        timing.write(result["timing"])
+                    if logs:
+                        logs["metrics.csv"].write(result["row"])
+                        logs["timing.csv"].write(result["timing"])
                     bar.update(episode, float(np.mean(window)),
                                result["timing"]["steps_per_second"])
+                    if sigint.stop:
+                        self.checkpoint(out_dir, logs)
+                        raise Interrupted(f"interrupted after episode {episode}; resume with: "
+                                          f"sreinforce train --resume {out_dir}")
+                    if out_dir is not None and every and episode % every == 0 and episode < last:
+                        self.checkpoint(out_dir, logs)
             self._finish_training()
+            self.wall_seconds += time.perf_counter() - start
+            if out_dir is not None:
+                self.save(out_dir, logs)
         finally:
-            if metrics is not None:
-                metrics.close()
-                timing.close()
-                self._close_logs()
-        self.wall_seconds += time.perf_counter() - start
+            for log in logs.values():
+                log.close()
+            self._close_logs()
         if out_dir is not None:
-            self.save(out_dir)
             write_json(out_dir / "summary.json", self.summary())
         return self
 
     def _finish_training(self) -> None:
         return None
 
-    def _open_logs(self, out_dir: Path) -> None:
-        return None
+    def _open_logs(self, out_dir: Path) -> dict[str, CsvLog]:
+        return {}
 
     def _close_logs(self) -> None:
         return None
@@ -174,7 +197,8 @@ class Agent:
                             "or choose another --out")
         out_dir.mkdir(parents=True, exist_ok=True)
         if force and self.episode == 0:
-            for name in ("metrics.csv", "timing.csv", "summary.json", "sr_fits.csv"):
+            for name in ("metrics.csv", "timing.csv", "summary.json", "sr_fits.csv",
+                         CHECKPOINT, "policy.json"):
                 (out_dir / name).unlink(missing_ok=True)
         (out_dir / "summary.json").unlink(missing_ok=True)
         write_json(config_path, self.config_record())
@@ -217,37 +241,129 @@ class Agent:
         return policy.sample(np.asarray(obs), rng or np.random.default_rng())[0]
 
     # --- persistence ----------------------------------------------------------------------
-    def save(self, out_dir: str | Path) -> None:
+    def state(self) -> dict[str, Any]:
+        """Everything the next episode depends on (episode randomness derives from the seed)."""
+        return {"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict(),
+                "episode": self.episode,
+                "returns": torch.tensor(self.returns, dtype=torch.float64),
+                "wall_seconds": self.wall_seconds, "extra": self._extra_state()}
+
+    def _restore(self, state: dict[str, Any]) -> None:
+        self.net.load_state_dict(state["net"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.episode = int(state["episode"])
+        self.returns = state["returns"].tolist()
+        self.wall_seconds = float(state["wall_seconds"])
+        self._restore_extra(state["extra"])
+
+    def _extra_state(self) -> dict[str, Any]:
+        return {}
+
+    def _restore_extra(self, extra: dict[str, Any]) -> None:
+        return None
+
+    def checkpoint(self, out_dir: str | Path, logs: dict[str, CsvLog] | None = None) -> None:
+        """Write ``checkpoint.pt`` atomically, with the byte size of every log it matches."""
+        out_dir = Path(out_dir)
+        state = self.state()
+        state["csv_bytes"] = {name: log.size() for name, log in (logs or {}).items()}
+        tmp = out_dir / f".{CHECKPOINT}.tmp"
+        with open(tmp, "wb") as f:
+            torch.save(state, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, out_dir / CHECKPOINT)
+
+    def save(self, out_dir: str | Path, logs: dict[str, CsvLog] | None = None) -> None:
+        """config.json, model.pt (the state_dict) and a final checkpoint."""
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
         write_json(out_dir / "config.json", self.config_record())
         tmp = out_dir / ".model.pt.tmp"
         torch.save(self.net.state_dict(), tmp)
         tmp.replace(out_dir / "model.pt")
-        torch.save({"optimizer": self.optimizer.state_dict(), "episode": self.episode,
-                    "returns": self.returns}, out_dir / ".train_state.pt.tmp")
-        (out_dir / ".train_state.pt.tmp").replace(out_dir / "train_state.pt")
+        self.checkpoint(out_dir, logs)
 
     @classmethod
     def load(cls, run_dir: str | Path) -> Agent:
-        """Load a run directory (config, weights, optimizer and episode counter)."""
+        """Load a run directory: config, weights, optimizer, episode counter, formulas."""
         run_dir = Path(run_dir)
         config = load_config(run_dir)
         if cls is Agent or cls.algo != config.algo:
             from sreinforce.algorithms import registry
             cls = registry()[config.algo]
         agent = cls(config=config)
-        agent.net.load_state_dict(torch.load(run_dir / "model.pt", weights_only=True))
-        state_path = run_dir / "train_state.pt"
-        if state_path.exists():
-            state = torch.load(state_path, weights_only=True)
-            agent.optimizer.load_state_dict(state["optimizer"])
-            agent.episode, agent.returns = int(state["episode"]), list(state["returns"])
+        state = read_checkpoint(run_dir)
+        if state is not None:
+            agent._restore(state)
+        elif (run_dir / "model.pt").exists():
+            agent.net.load_state_dict(torch.load(run_dir / "model.pt", weights_only=True))
+        else:
+            raise UserError(f"'{run_dir}' has no checkpoint.pt or model.pt to load")
         agent._load_extra(run_dir)
         return agent
 
+    @classmethod
+    def resume(cls, run_dir: str | Path, episodes: int | None = None) -> Agent:
+        """Load the last checkpoint and cut the logs back to it; ``episodes`` may extend the
+        run's total. Then ``learn(out=run_dir)`` continues exactly where it stopped."""
+        run_dir = Path(run_dir)
+        state = read_checkpoint(run_dir)
+        if state is None:
+            raise UserError(f"'{run_dir}' has no checkpoint to resume from")
+        agent = cls.load(run_dir)
+        if episodes is not None:
+            if episodes < agent.episode:
+                raise UserError(f"--episodes {episodes} is below the {agent.episode} episodes "
+                                "already trained")
+            agent.config = agent.config.replace(episodes=episodes)
+        for name, size in state["csv_bytes"].items():
+            path = run_dir / name
+            if path.exists() and path.stat().st_size >= size:
+                with open(path, "r+b") as f:
+                    f.truncate(size)
+            elif size:
+                raise UserError(f"'{path}' is shorter than its checkpoint: the run is corrupt")
+        (run_dir / "summary.json").unlink(missing_ok=True)
+        return agent
+
+    def remaining(self) -> int:
+        return self.config.episodes - self.episode
+
     def _load_extra(self, run_dir: Path) -> None:
         return None
+
+
+def read_checkpoint(run_dir: Path) -> dict[str, Any] | None:
+    path = Path(run_dir) / CHECKPOINT
+    if not path.exists():
+        return None
+    try:
+        return torch.load(path, weights_only=True)
+    except Exception as exc:  # torch raises many types for a damaged file
+        raise UserError(f"'{path}' is corrupt ({type(exc).__name__}): delete it to start "
+                        "over") from None
+
+
+class _StopOnSigint:
+    """While training into a run directory, Ctrl-C sets ``stop`` instead of raising, so the
+    loop can finish the episode and checkpoint a consistent state."""
+
+    def __init__(self, out_dir: Path | None) -> None:
+        self.active = out_dir is not None and threading.current_thread() is threading.main_thread()
+        self.stop = False
+
+    def __enter__(self) -> _StopOnSigint:
+        if self.active:
+            self._old = signal.signal(signal.SIGINT, self._handle)
+        return self
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        self.stop = True
+
+    def __exit__(self, *exc: Any) -> None:
+        if self.active:
+            signal.signal(signal.SIGINT, self._old)
 
 
 def load_config(run_dir: Path) -> Config:

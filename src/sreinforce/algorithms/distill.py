@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import os
 import pickle
+import signal
 import subprocess
 import sys
 import time
@@ -81,8 +82,9 @@ class Fitter:
         if min(self._pending) != episode:
             raise RuntimeError(f"fit {min(self._pending)} is still pending before {episode}")
         done = self._pending.pop(episode)
-        if done is not None:
-            return done
+        return done if done is not None else self._read(episode)
+
+    def _read(self, episode: int) -> list[dict[str, Any]]:
         try:
             status, payload = pickle.load(self._proc.stdout)
         except EOFError:
@@ -91,6 +93,16 @@ class Fitter:
         if status != "ok":
             raise RuntimeError(f"SR fit of episode {episode} failed in the worker:\n{payload}")
         return payload
+
+    def wait_all(self) -> dict[int, list[dict[str, Any]]]:
+        """Wait for every fit in flight and keep the results pending (for a checkpoint)."""
+        for episode in sorted(self._pending):
+            if self._pending[episode] is None:
+                self._pending[episode] = self._read(episode)
+        return dict(self._pending)
+
+    def restore(self, pending: dict[int, list[dict[str, Any]]]) -> None:
+        self._pending = dict(pending)
 
     def close(self) -> None:
         if self._proc is not None:
@@ -102,6 +114,7 @@ class Fitter:
 
 def _worker_main() -> None:
     """Serve pickled request lists from stdin until EOF; anything printed goes to stderr."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C: the parent checkpoints, then closes us
     out = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)
     while True:

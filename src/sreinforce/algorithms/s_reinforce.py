@@ -18,6 +18,7 @@ background worker while the NN trains on; the loop then waits for exactly that f
 
 from __future__ import annotations
 
+import json
 import time
 from collections import deque
 from pathlib import Path
@@ -74,6 +75,7 @@ class SReinforce(Agent):
         self._since_fit: list[np.ndarray] = []
         self._fitter = Fitter(sync=c.sr_sync)
         self._fits_log: CsvLog | None = None
+        self._last_fit: tuple[int, np.ndarray, np.ndarray] | None = None
         self.sr_seconds = 0.0
         self.sr_fits = 0
         self.n_is_episodes = 0
@@ -179,13 +181,43 @@ class SReinforce(Agent):
         self._fitter.close()
 
     # --- run directory ------------------------------------------------------------------
-    def _open_logs(self, out_dir: Path) -> None:
+    def _open_logs(self, out_dir: Path) -> dict[str, CsvLog]:
         self._fits_log = CsvLog(out_dir / "sr_fits.csv", SR_FITS_COLUMNS)
+        return {"sr_fits.csv": self._fits_log}
 
     def _close_logs(self) -> None:
-        if self._fits_log is not None:
-            self._fits_log.close()
-            self._fits_log = None
+        self._fits_log = None
+
+    def _extra_state(self) -> dict[str, Any]:
+        """SR state as JSON and tensors; a fit in flight is waited for and stored."""
+        pending = self._fitter.wait_all()
+        last = {}
+        if self._last_fit is not None:
+            e, X, Y = self._last_fit
+            last = {"episode": e, "X": torch.from_numpy(X), "Y": torch.from_numpy(Y)}
+        policy = self.symbolic_policy
+        return {"symbolic_policy": json.dumps(policy.to_json()) if policy else "",
+                "warm": json.dumps(self._warm),
+                "window": [torch.from_numpy(o) for o in self._window],
+                "since_fit": [torch.from_numpy(o) for o in self._since_fit],
+                "last_fit": last, "pending": json.dumps({str(k): v for k, v in pending.items()}),
+                "sr_seconds": self.sr_seconds, "sr_fits": self.sr_fits,
+                "n_is_episodes": self.n_is_episodes}
+
+    def _restore_extra(self, extra: dict[str, Any]) -> None:
+        if extra["symbolic_policy"]:
+            self.symbolic_policy = SymbolicPolicy.from_json(json.loads(extra["symbolic_policy"]))
+        self._warm = json.loads(extra["warm"])
+        self._window.clear()
+        self._window.extend(t.numpy() for t in extra["window"])
+        self._since_fit = [t.numpy() for t in extra["since_fit"]]
+        last = extra["last_fit"]
+        self._last_fit = (int(last["episode"]), last["X"].numpy(), last["Y"].numpy()) if last \
+            else None
+        self._fitter.restore({int(k): v for k, v in json.loads(extra["pending"]).items()})
+        self.sr_seconds = float(extra["sr_seconds"])
+        self.sr_fits = int(extra["sr_fits"])
+        self.n_is_episodes = int(extra["n_is_episodes"])
 
     def policy(self, kind: str = "nn") -> Any:
         if kind == "symbolic":
@@ -204,8 +236,8 @@ class SReinforce(Agent):
                    is_episodes=self.n_is_episodes)
         return out
 
-    def save(self, out_dir: str | Path) -> None:
-        super().save(out_dir)
+    def save(self, out_dir: str | Path, logs: dict[str, CsvLog] | None = None) -> None:
+        super().save(out_dir, logs)
         if self.symbolic_policy is not None:
             write_json(Path(out_dir) / "policy.json", self.symbolic_policy.to_json())
 

@@ -64,7 +64,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     from sreinforce.chem.train import ReleaseConfig, run
 
     config = ReleaseConfig(**{k: v for k, v in vars(args).items()
-                              if k in ReleaseConfig.__dataclass_fields__})
+                              if k in ReleaseConfig.__dataclass_fields__ and v is not None})
     summary = run(config, Path(args.out), generator=args.generator, compare=args.compare)
     print(json.dumps({k: summary[k] for k in ("algo", "final_reward", "after")}, indent=1))
     print(f"run directory: {args.out}")

@@ -27,7 +27,7 @@ from sreinforce.chem.generator import StackGRU
 from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy
 from sreinforce.chem.vocab import END_ID, decode, in_alphabet, pad_ids
 from sreinforce.errors import UserError
-from sreinforce.runio import CsvLog
+from sreinforce.runio import CsvLog, write_json
 from sreinforce.symbolic.expression import Expression
 
 RewardFn = Callable[[list[str]], np.ndarray]
@@ -71,7 +71,7 @@ class ReleaseConfig:
     """Resampling cap: a replay slot whose molecule still has reward 0 after this many
     samples is kept with reward 0 and counted in ``capped`` (ReLeaSE loops forever)."""
     sr_population: int = 500
-    sr_generations: int = 20
+    sr_generations: int = 50
     """GP generations per fit (not in the paper; chosen from a measured fit, docs/chem.md)."""
     sr_tournament: int = 20
     sr_p_crossover: float = 0.7

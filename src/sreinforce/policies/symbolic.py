@@ -195,7 +195,10 @@ class SymbolicPolicy:
         if version > POLICY_FORMAT_VERSION:
             raise UserError(f"policy format_version {version} is newer than this sreinforce "
                             f"supports ({POLICY_FORMAT_VERSION}): upgrade sreinforce")
-        exprs = {k: Expression.from_json(v) for k, v in data["expressions"].items()}
+        stored = data["expressions"]
+        order = [k for k in output_names(data["discrete"], data["n"], data["outputs"])
+                 if k in stored]  # JSON writers may sort keys: restore the output order
+        exprs = {k: Expression.from_json(stored[k]) for k in order}
         return cls(exprs, data["discrete"], data["n"], outputs=data["outputs"],
                    prob_rule=data["prob_rule"], prob_eps=data["prob_eps"],
                    std_floor=data["std_floor"], low=data["low"], high=data["high"])

@@ -1,0 +1,62 @@
+"""Wall time of S-REINFORCE relative to REINFORCE on CartPole-v0, full 2000-episode schedule,
+same seed, same run: SR in the background worker vs in line, fast vs paper SR budget, and
+where the time goes (rollout, update, waiting for SR; SR CPU seconds in the engine).
+
+    .venv/bin/python benchmarks/bench_overhead.py [--episodes 2000] [--seed 0] [--skip-paper]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import tempfile
+import time
+from pathlib import Path
+
+from sreinforce.algorithms import registry
+
+
+def run(algo: str, out: Path, episodes: int, seed: int, **overrides) -> dict:
+    agent = registry()[algo].from_preset("cartpole", seed=seed, episodes=episodes,
+                                          eval_episodes=20, **overrides)
+    start = time.perf_counter()
+    agent.learn(out=out, progress=False)
+    wall = time.perf_counter() - start
+    rows = list(csv.DictReader(open(out / "timing.csv")))
+    summary = json.loads((out / "summary.json").read_text())
+    parts = {k: sum(float(r[k]) for r in rows) for k in
+             ("rollout_seconds", "update_seconds", "sr_wait_seconds")}
+    return {"wall": wall, **parts, "sr_cpu": summary.get("sr_seconds", 0.0),
+            "final": summary["final_return"],
+            "sym_greedy": summary.get("symbolic_eval_greedy", {}).get("mean")}
+
+
+def main() -> None:
+    p = argparse.ArgumentParser()
+    p.add_argument("--episodes", type=int, default=2000)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--skip-paper", action="store_true", help="skip the paper-budget run")
+    args = p.parse_args()
+    variants = [("REINFORCE", "reinforce", {}),
+                ("S-REINFORCE fast, worker", "s-reinforce", {}),
+                ("S-REINFORCE fast, in line", "s-reinforce", {"sr_sync": True})]
+    if not args.skip_paper:
+        variants.append(("S-REINFORCE paper, worker", "s-reinforce", {"sr_budget": "paper"}))
+    results = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for i, (name, algo, kw) in enumerate(variants):
+            results[name] = run(algo, Path(tmp) / str(i), args.episodes, args.seed, **kw)
+    base = results["REINFORCE"]["wall"]
+    print(f"{'variant':28s} {'wall s':>8s} {'ratio':>6s} {'rollout':>8s} {'update':>7s} "
+          f"{'SR wait':>8s} {'SR cpu':>7s} {'final':>7s} {'sym greedy':>10s}")
+    for name, r in results.items():
+        sym = "" if r["sym_greedy"] is None else f"{r['sym_greedy']:.1f}"
+        print(f"{name:28s} {r['wall']:8.1f} {r['wall'] / base:6.2f} {r['rollout_seconds']:8.1f} "
+              f"{r['update_seconds']:7.1f} {r['sr_wait_seconds']:8.1f} {r['sr_cpu']:7.1f} "
+              f"{r['final']:7.1f} {sym:>10s}")
+    print("target: fast, worker ratio <= 1.5")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,98 @@
+"""Checkpoints: a run killed with SIGKILL and resumed equals an uninterrupted run, byte for byte."""
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import torch
+
+from sreinforce.cli import main
+
+BASE = ["train", "--preset", "demo", "--episodes", "90", "--sr-start", "20", "--is-start", "30",
+        "--is-stop", "80", "--sr-population", "150", "--sr-generations", "4",
+        "--sr-warm-population", "60", "--eval-episodes", "2", "--checkpoint-every", "7",
+        "--quiet", "--seed", "5"]
+MODES = {"inline": ["--sr-sync"], "worker": [], "paper-budget": ["--sr-budget", "paper"]}
+
+
+def _same_run(a, b):
+    for name in ("metrics.csv", "policy.json", "sr_fits.csv"):
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+    sa, sb = torch.load(a / "model.pt"), torch.load(b / "model.pt")
+    assert all(torch.equal(sa[k], sb[k]) for k in sa)
+
+
+def _rows(path):
+    return path.read_text().count("\n") - 1 if path.exists() else 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", list(MODES))
+def test_sigkill_then_resume_is_byte_identical(mode, tmp_path):
+    ref, killed = tmp_path / "ref", tmp_path / "killed"
+    assert main(BASE + MODES[mode] + ["--out", str(ref)]) == 0
+    kill_after = random.Random(mode).randint(25, 80)
+    proc = subprocess.Popen([sys.executable, "-m", "sreinforce.cli", *BASE, *MODES[mode],
+                             "--out", str(killed)], start_new_session=True)
+    deadline = time.time() + 120
+    while _rows(killed / "metrics.csv") < kill_after and proc.poll() is None:
+        assert time.time() < deadline
+        time.sleep(0.01)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not (killed / "summary.json").exists()
+    assert main(["train", "--resume", str(killed), "--quiet"]) == 0
+    _same_run(ref, killed)
+
+
+def test_resume_rejects_changed_flags_and_bad_dirs(tmp_path, capsys):
+    out = tmp_path / "r"
+    args = ["train", "--preset", "cartpole", "--episodes", "20", "--eval-episodes", "1",
+            "--checkpoint-every", "5", "--quiet", "--out", str(out)]
+    assert main(args) == 0
+    capsys.readouterr()
+    assert main(["train", "--resume", str(out), "--lr", "0.1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "lr (run: 0.0003, command line: 0.1)" in err
+    assert main(["train", "--resume", str(tmp_path / "missing")]) == 2
+    assert "not a run directory" in capsys.readouterr().err
+    before = (out / "metrics.csv").read_bytes()
+    (out / "checkpoint.pt").write_bytes(b"garbage")
+    assert main(["train", "--resume", str(out), "--episodes", "30"]) == 2
+    assert "corrupt" in capsys.readouterr().err
+    assert (out / "metrics.csv").read_bytes() == before
+    (out / "config.json").write_text(json.dumps({"format_version": 99, "config": {}}))
+    assert main(["train", "--resume", str(out)]) == 2
+    assert "newer" in capsys.readouterr().err
+
+
+def test_resume_extends_episodes_like_one_long_run(tmp_path):
+    short, long = tmp_path / "short", tmp_path / "long"
+    args = ["train", "--preset", "cartpole", "--eval-episodes", "1", "--quiet", "--seed", "2"]
+    assert main(args + ["--episodes", "40", "--out", str(long)]) == 0
+    assert main(args + ["--episodes", "25", "--out", str(short)]) == 0
+    assert main(["train", "--resume", str(short), "--episodes", "40", "--quiet"]) == 0
+    assert (short / "metrics.csv").read_bytes() == (long / "metrics.csv").read_bytes()
+    assert json.loads((short / "config.json").read_text())["config"]["episodes"] == 40
+
+
+def test_sigint_checkpoints_and_says_how_to_resume(tmp_path):
+    out = tmp_path / "r"
+    proc = subprocess.Popen([sys.executable, "-m", "sreinforce.cli", "train", "--preset",
+                             "cartpole", "--episodes", "100000", "--quiet", "--out", str(out)],
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 60
+    while _rows(out / "metrics.csv") < 30:
+        assert time.time() < deadline and proc.poll() is None
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    assert "resume with: sreinforce train --resume" in err and err.count("\n") == 1
+    state = torch.load(out / "checkpoint.pt", weights_only=True)
+    assert state["episode"] == _rows(out / "metrics.csv")
