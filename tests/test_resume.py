@@ -96,3 +96,32 @@ def test_sigint_checkpoints_and_says_how_to_resume(tmp_path):
     assert "resume with: sreinforce train --resume" in err and err.count("\n") == 1
     state = torch.load(out / "checkpoint.pt", weights_only=True)
     assert state["episode"] == _rows(out / "metrics.csv")
+
+
+def test_experiment_resumes_an_interrupted_run_from_its_checkpoint(tmp_path):
+    from sreinforce.experiments.run import run_experiment
+
+    kw = dict(presets=["cartpole"], seeds=1, algos=["reinforce"],
+              overrides={"episodes": 30, "eval_episodes": 1, "checkpoint_every": 10},
+              workers=1, progress=False)
+    ref = tmp_path / "ref"
+    run_experiment(ref, **kw)
+    cut = tmp_path / "cut"
+    run_experiment(cut, **kw)
+    run_dir = cut / "cartpole" / "reinforce" / "seed0"
+    # simulate a kill after episode 20: checkpoint of episode 20, logs longer, no summary
+    from sreinforce.algorithms.reinforce import Reinforce
+    agent = Reinforce.load(run_dir)
+    (run_dir / "summary.json").unlink()
+    state = torch.load(run_dir / "checkpoint.pt", weights_only=True)
+    assert state["episode"] == 30
+    short = Reinforce(config=agent.config)
+    short.learn(20, out=tmp_path / "tmp20", progress=False)
+    for name in ("checkpoint.pt", "metrics.csv", "timing.csv"):
+        (run_dir / name).write_bytes((tmp_path / "tmp20" / name).read_bytes())
+    with open(run_dir / "metrics.csv", "a") as f:
+        f.write("21,9.0,9,1.0,nn,,,,\n")  # a row written after the checkpoint
+    record = run_experiment(cut, **kw)
+    assert record["executed"] == 1
+    ref_metrics = (ref / "cartpole" / "reinforce" / "seed0" / "metrics.csv").read_bytes()
+    assert (run_dir / "metrics.csv").read_bytes() == ref_metrics

@@ -20,15 +20,31 @@ EXECUTORS = ("local", "ray")
 
 
 def run_job(job: Job) -> dict[str, Any]:
-    """Train one run into ``job.out``; an interrupted run (no summary.json) starts afresh."""
+    """Train one run into ``job.out``; an interrupted run (no summary.json) resumes from its
+    last checkpoint when it has one with the same config, else starts afresh."""
     from sreinforce.algorithms import registry
+    from sreinforce.algorithms.base import CHECKPOINT, load_config
     from sreinforce.config import Config
     from sreinforce.runio import read_json
 
     start = time.time()
     config = Config.from_dict(job.config).validate()
-    agent = registry()[config.algo](config=config)
-    agent.learn(out=job.out, progress=False, force=True)
+    cls = registry()[config.algo]
+    out = Path(job.out)
+    agent = None
+    if (out / CHECKPOINT).exists() and load_config(out) == config:
+        try:
+            agent = cls.resume(out)
+        except UserError:  # a damaged checkpoint: start the run again
+            agent = None
+    if agent is not None:
+        if agent.remaining() > 0:
+            agent.learn(agent.remaining(), out=out, progress=False)
+        else:
+            from sreinforce.runio import write_json
+            write_json(out / "summary.json", agent.summary())
+    else:
+        cls(config=config).learn(out=out, progress=False, force=True)
     summary = read_json(Path(job.out) / "summary.json")
     return {"name": job.name, "start": start, "end": time.time(), "host": platform.node(),
             "final_return": summary["final_return"]}
