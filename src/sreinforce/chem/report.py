@@ -92,6 +92,6 @@ def write_report(out: Path, summary: dict[str, Any], rows: list[dict], before: l
         lines += ["", "Formulas (log pi before the softmax) of the first three tokens:", ""]
         lines += [f"- {k}: `{v}`" for k, v in summary["formulas_first_three"].items()]
         s = summary["symbolic_policy_alone"]
-        lines += ["", f"Symbolic policy alone (200 molecules): validity {s['validity']:.1%}, "
+        lines += ["", f"Symbolic policy alone ({s['n']} molecules): validity {s['validity']:.1%}, "
                   f"mean reward {s['mean_reward']:.2f}."]
     (out / "report.md").write_text("\n".join(lines) + "\n")

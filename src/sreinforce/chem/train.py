@@ -400,7 +400,8 @@ def run(config: ReleaseConfig, out: Path, generator: str | None = None,
             "tokens": list(TOKENS), "fits": result["fits"],
             "final": [e.to_json() for e in result["formulas"]]})
         sym = SymbolicTokenPolicy(result["formulas"])
-        seqs, _ = sym.sample(200, model.config.max_length, np.random.default_rng(config.seed))
+        n_sym = min(200, config.n_to_generate)
+        seqs, _ = sym.sample(n_sym, model.config.max_length, np.random.default_rng(config.seed))
         sym_metrics, _ = metrics([finished_smiles(s) for s in seqs])
         summary["symbolic_policy_alone"] = sym_metrics
         summary["formulas_first_three"] = {repr(TOKENS[k]): str(result["formulas"][k])

@@ -1,0 +1,122 @@
+"""ReLeaSE / S-ReLeaSE fine-tuning: resampling cap, discounting, symbolic policy, toy loops."""
+
+import numpy as np
+import pytest
+import torch
+
+pytest.importorskip("rdkit")
+
+from sreinforce.chem.generator import GeneratorConfig, StackGRU  # noqa: E402
+from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy  # noqa: E402
+from sreinforce.chem.train import (  # noqa: E402
+    ReleaseConfig,
+    discounted_weights,
+    finetune,
+    replay_batch,
+)
+from sreinforce.chem.vocab import INDEX, N_TOKENS  # noqa: E402
+from sreinforce.symbolic.expression import Const, Expression, Var  # noqa: E402
+
+TINY = GeneratorConfig(hidden=16, stack_width=4, stack_depth=8, embedding=8, max_length=8)
+
+
+def starts_with_c(smiles):
+    """Toy target: 11 for a finished string starting with C, 1 for another, 0 if unfinished."""
+    return np.array([0.0 if not s else (11.0 if s[0] == "C" else 1.0) for s in smiles])
+
+
+def p_first_c(model):
+    with torch.no_grad():
+        logits, _ = model.step(torch.tensor([0]), model.initial_state(1))
+    return torch.softmax(logits, -1)[0, INDEX["C"]].item()
+
+
+def test_discount_weights_follow_releases_code():
+    w = discounted_weights(np.array([11.0, 1.0]), np.array([[1, 1, 1], [1, 1, 0]]), 0.5)
+    np.testing.assert_allclose(w, [[11, 5.5, 2.75], [1, 0.5, 0]])
+
+
+def test_resampling_is_capped_and_counted():
+    calls = []
+
+    def sample(n):
+        calls.append(n)
+        return [np.array([0, INDEX["C"]])] * n, None  # never finished -> reward 0
+
+    batch = replay_batch(sample, starts_with_c, 4, max_tries=3)
+    assert batch["capped"] == 4 and len(calls) == 3 and (batch["rewards"] == 0).all()
+
+
+def test_resampling_fills_slots_in_order():
+    seqs = iter([[np.array([0, INDEX["C"], 1]), np.array([0, INDEX["C"]])],
+                 [np.array([0, INDEX["O"], 1]), np.array([0, INDEX["N"], 1])]])
+    batch = replay_batch(lambda n: (next(seqs), None), starts_with_c, 2, max_tries=5)
+    assert batch["capped"] == 0 and batch["rewards"].tolist() == [11.0, 1.0]
+
+
+def test_symbolic_policy_is_a_softmax_of_the_formulas():
+    formulas = [Expression(Const(0.0), [f"s{i}" for i in range(1024)])] * N_TOKENS
+    formulas = list(formulas)
+    formulas[INDEX["C"]] = Expression(Var(0), [f"s{i}" for i in range(1024)])
+    policy = SymbolicTokenPolicy(formulas)
+    states = np.zeros((2, 1024))
+    states[1, 0] = np.log(44.0)
+    p = np.exp(policy.log_probs(states))
+    np.testing.assert_allclose(p.sum(1), 1.0)
+    np.testing.assert_allclose(p[0], 1 / 45)
+    assert p[1, INDEX["C"]] == pytest.approx(0.5)
+    seqs, logps = policy.sample(5, 6, np.random.default_rng(0))
+    assert all(len(lp) == len(s) - 1 for s, lp in zip(seqs, logps, strict=True))
+
+
+@pytest.mark.parametrize("algo", ["release", "s-release"])
+def test_short_loop_raises_reward_on_toy_target(algo):
+    torch.manual_seed(0)
+    model = StackGRU(TINY)
+    before = p_first_c(model)
+    config = ReleaseConfig(algo=algo, n_iterations=4, n_policy=5, n_policy_replay=8, lr=0.02,
+                           sr_start=1, sr_every=1, is_start=2, sr_population=20,
+                           sr_generations=2, sr_sync=True, seed=0)
+    result = finetune(model, starts_with_c, config, log=lambda _: None)
+    rewards = [r["policy_reward"] for r in result["rows"]]
+    assert p_first_c(model) > before + 0.2
+    assert rewards[-1] > rewards[0]
+    if algo == "s-release":
+        assert [f["iteration"] for f in result["fits"]] == [1, 2, 3, 4]
+        assert len(result["formulas"]) == N_TOKENS
+        assert sum(r["is_steps"] for r in result["rows"]) == 3  # iterations 2, 3, 4
+
+
+def test_cli_errors_are_one_line(capsys, tmp_path):
+    from sreinforce.cli import main
+
+    assert main(["chem", "train", "--algo", "nope", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "invalid choice" in err
+
+
+def test_missing_rdkit_gives_install_hint(monkeypatch, capsys, tmp_path):
+    import sys
+
+    from sreinforce.cli import main
+
+    monkeypatch.setitem(sys.modules, "rdkit", None)
+    assert main(["chem", "train", "--out", str(tmp_path / "r")]) == 2
+    assert capsys.readouterr().err == ("sreinforce: install the chem extra: "
+                                       "pip install sreinforce[chem]\n")
+
+
+def test_train_end_to_end_with_shipped_weights(tmp_path):
+    from sreinforce.chem.train import run
+    from sreinforce.runio import read_json
+
+    config = ReleaseConfig(algo="s-release", n_iterations=2, n_policy=2, n_policy_replay=4,
+                           n_to_generate=24, sr_start=1, sr_every=1, is_start=2,
+                           sr_population=20, sr_generations=2, max_tries=3, sr_sync=True)
+    summary = run(config, tmp_path / "run", log=lambda _: None)
+    files = {p.name for p in (tmp_path / "run").iterdir()}
+    assert {"summary.json", "report.md", "reward.png", "logp.png", "iterations.csv",
+            "formulas.json", "samples_after.csv"} <= files
+    saved = read_json(tmp_path / "run" / "summary.json")
+    assert saved["after"]["n"] == 24 and 0 <= saved["after"]["validity"] <= 1
+    assert len(summary["formulas_first_three"]) == 3 and "symbolic_policy_alone" in summary
