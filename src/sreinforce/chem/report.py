@@ -81,6 +81,7 @@ def write_report(out: Path, summary: dict[str, Any], rows: list[dict], before: l
         lines.append(f"| {key} | {b[key]:.1%} | {a[key]:.1%} |")
     for key in ("heavy_atoms_mean", "crippen_logp_mean", "predicted_logp_mean", "mean_reward"):
         lines.append(f"| {key} | {b[key]:.2f} | {a[key]:.2f} |")
+    lines += ["", "Goals (fine-tuned molecules):", ""] + goal_lines(summary)
     lines += ["", f"Corpus mean heavy atoms: {summary['corpus_heavy_atoms_mean']:.2f}. "
               f"Final policy reward (mean of the last 5 iterations): "
               f"{summary['final_reward']:.2f}; max {summary['max_policy_reward']:.2f}. "
@@ -95,3 +96,46 @@ def write_report(out: Path, summary: dict[str, Any], rows: list[dict], before: l
         lines += ["", f"Symbolic policy alone ({s['n']} molecules): validity {s['validity']:.1%}, "
                   f"mean reward {s['mean_reward']:.2f}."]
     (out / "report.md").write_text("\n".join(lines) + "\n")
+
+
+GOALS = (("in_range_rdkit", ">=", 0.90), ("validity", ">=", 0.80), ("uniqueness", ">=", 0.90),
+         ("novelty", ">=", 0.80))
+
+
+def goals(summary: dict[str, Any]) -> list[tuple[str, str, bool]]:
+    """The issue's goals on the fine-tuned molecules: (goal, measured, met)."""
+    a = summary["after"]
+    out = [(f"{k} {op} {v:.0%}", f"{a[k]:.1%}", a[k] >= v) for k, op, v in GOALS]
+    gap = a["heavy_atoms_mean"] - summary["corpus_heavy_atoms_mean"]
+    out.append(("heavy atoms within 3 of the corpus "
+                 f"({summary['corpus_heavy_atoms_mean']:.1f})",
+                 f"{a['heavy_atoms_mean']:.1f} ({gap:+.1f})", abs(gap) <= 3))
+    return out
+
+
+def goal_lines(summary: dict[str, Any]) -> list[str]:
+    lines = ["| goal | measured | met |", "|---|---|---|"]
+    lines += [f"| {g} | {m} | {'yes' if ok else 'no'} |" for g, m, ok in goals(summary)]
+    return lines
+
+
+def comparison_lines(runs: dict[str, dict[str, Any]]) -> list[str]:
+    """One table, a column per run, of the fine-tuned metrics next to the pretrained ones."""
+    names = list(runs)
+    first = runs[names[0]]
+    lines = ["| metric | pretrained | " + " | ".join(names) + " |",
+             "|---|---|" + "---|" * len(names)]
+    for key in ("validity", "uniqueness", "novelty", "in_range_rdkit", "in_range_predictor"):
+        lines.append(f"| {key} | {first['before'][key]:.1%} | "
+                     + " | ".join(f"{runs[n]['after'][key]:.1%}" for n in names) + " |")
+    for key in ("heavy_atoms_mean", "crippen_logp_mean", "mean_reward"):
+        lines.append(f"| {key} | {first['before'][key]:.2f} | "
+                     + " | ".join(f"{runs[n]['after'][key]:.2f}" for n in names) + " |")
+    for key, label in (("final_reward", "policy reward, last 5 iterations"),
+                       ("max_policy_reward", "policy reward, best iteration"),
+                       ("capped_total", "capped replay slots"),
+                       ("finetune_seconds", "fine-tuning minutes")):
+        vals = [runs[n][key] / 60 if key == "finetune_seconds" else runs[n][key] for n in names]
+        lines.append(f"| {label} | - | " + " | ".join(f"{v:.2f}" if isinstance(v, float)
+                                                        else str(v) for v in vals) + " |")
+    return lines

@@ -32,9 +32,9 @@ from sreinforce.symbolic.expression import Expression
 
 RewardFn = Callable[[list[str]], np.ndarray]
 ITERATION_COLUMNS = ("iteration", "policy_reward", "monitor_reward", "monitor_valid",
-                     "monitor_in_range", "monitor_logp_mean", "capped", "is_steps",
-                     "is_ratio_mean", "is_ratio_max", "is_ess", "is_clip_frac", "is_valid",
-                     "seconds", "sr_wait_seconds")
+                     "monitor_in_range", "monitor_unique", "monitor_logp_mean", "capped",
+                     "is_steps", "is_ratio_mean", "is_ratio_max", "is_ess", "is_clip_frac",
+                     "is_valid", "seconds", "sr_wait_seconds")
 
 
 @dataclass
@@ -282,7 +282,8 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
                 csv.write(row)
             log(f"iteration {it}: policy reward {row['policy_reward']:.2f}"
                 + (f", monitor reward {row['monitor_reward']:.2f}, valid "
-                   f"{row['monitor_valid']:.1%}, in range {row['monitor_in_range']:.1%}"
+                   f"{row['monitor_valid']:.1%}, in range {row['monitor_in_range']:.1%}, "
+                   f"unique {row['monitor_unique']:.1%}"
                    if "monitor_reward" in row else "")
                 + (f", capped {capped}" if capped else "")
                 + (f", IS ratio mean {is_stats['is_ratio_mean']:.3g}" if is_stats else ""))
@@ -368,7 +369,9 @@ def run(config: ReleaseConfig, out: Path, generator: str | None = None,
         valid = r != config.reward_invalid
         logp = predictor.predict([s for s, v in zip(smiles, valid, strict=True) if v])
         inside = (logp > config.logp_low) & (logp < config.logp_high)
+        distinct = {s for s, v in zip(smiles, valid, strict=True) if v}
         return {"monitor_reward": float(r.mean()), "monitor_valid": float(valid.mean()),
+                "monitor_unique": len(distinct) / max(int(valid.sum()), 1),
                 "monitor_in_range": float(inside.mean()) if len(logp) else 0.0,
                 "monitor_logp_mean": float(logp.mean()) if len(logp) else None}
 
