@@ -169,7 +169,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     "lunarlander": dict(_CONTROL_SR, env="LunarLanderContinuous-v3", hidden=(128, 128), lr=5e-4,
                         sr_functions=("add", "sub", "mul", "div", "min", "max")),
     # A few-minute S-REINFORCE run on CartPole with the schedule scaled down (make demo).
-    "demo": dict(_CONTROL_SR, env="CartPole-v0", hidden=(128,), lr=3e-3, algo="s-reinforce",
+    "demo": dict(_CONTROL_SR, env="CartPole-v0", hidden=(128,), lr=5e-3, normalize_returns=True,
+                 algo="s-reinforce",
                  episodes=400, sr_start=100, is_start=150, is_stop=350, eval_episodes=20,
                  sr_population=500, sr_functions=("add", "sub", "mul", "div", "inv", "cos")),
 }
@@ -179,7 +180,8 @@ PRESET_NOTES = {
     "acrobot": "Table 1: Acrobot-v1, 2x FC-128 tanh, lr 5e-4, tournament 50",
     "lunarlander": "Table 1: LunarLanderContinuous-v3 (v2 is gone), 2x FC-128 tanh, Gaussian, "
                    "lr 5e-4, basis with min/max",
-    "demo": "make demo: S-REINFORCE on CartPole-v0, 400 episodes, schedule scaled down",
+    "demo": "make demo: S-REINFORCE on CartPole-v0, 400 episodes, schedule scaled down, "
+            "lr 5e-3 with normalised returns (not the paper's settings)",
 }
 
 
