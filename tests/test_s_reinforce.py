@@ -97,3 +97,30 @@ class _Random:
 
     def greedy(self, obs):
         return 0
+
+
+def test_continuous_s_reinforce_fits_four_outputs_and_reloads(tmp_path):
+    agent = SReinforce.from_preset("lunarlander", seed=0, episodes=24, sr_start=8, sr_every=4,
+                                   is_start=12, is_stop=24, eval_episodes=1, **SMALL_SR)
+    agent.learn(out=tmp_path / "ll", progress=False)
+    assert list(agent.symbolic_policy.expressions) == ["mu(a0)", "sigma(a0)", "mu(a1)",
+                                                       "sigma(a1)"]
+    rows = read_csv(tmp_path / "ll" / "metrics.csv")
+    assert [int(r["episode"]) for r in rows if r["sampler"] == "sym"] == [12, 16, 20, 24]
+    assert all(np.isfinite(float(r["loss"])) for r in rows)
+    loaded = SReinforce.load(tmp_path / "ll")
+    obs = np.random.default_rng(0).normal(size=(10, 8))
+    np.testing.assert_array_equal(loaded.symbolic_policy.gaussian(obs)[0],
+                                  agent.symbolic_policy.gaussian(obs)[0])
+    assert (agent.symbolic_policy.gaussian(obs)[1] >= 0.01).all()
+
+
+def test_gplearn_backend_runs_in_the_loop(tmp_path):
+    agent = SReinforce.from_preset("demo", seed=1, episodes=40, sr_start=20, is_start=30,
+                                   is_stop=40, eval_episodes=1, sr_backend="gplearn",
+                                   sr_population=60, sr_generations=2, sr_warm_population=40,
+                                   sr_warm_generations=1)
+    agent.learn(out=tmp_path / "g", progress=False)
+    fits = read_csv(tmp_path / "g" / "sr_fits.csv")
+    assert [int(r["episode"]) for r in fits] == [20, 30, 40]
+    assert agent.n_is_episodes == 2
