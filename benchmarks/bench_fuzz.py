@@ -13,7 +13,6 @@ from pathlib import Path
 
 import numpy as np
 from hypothesis import given, settings
-from hypothesis import strategies as st
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from strategies import INPUT_BOUND, N_FEATURES, trees  # noqa: E402

@@ -10,7 +10,8 @@ from sreinforce.errors import UserError
 
 
 @pytest.mark.parametrize("argv, needle", [
-    (["train", "--env", "CartPol-v0"], "unknown environment 'CartPol-v0' (did you mean CartPole-v0?)"),
+    (["train", "--env", "CartPol-v0"],
+     "unknown environment 'CartPol-v0' (did you mean CartPole-v0?)"),
     (["train", "--lr", "-1"], "lr must be > 0"),
     (["train", "--episodes", "0"], "episodes must be > 0"),
     (["train", "--lr", "abc"], "invalid float value"),

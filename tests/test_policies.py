@@ -42,7 +42,8 @@ def test_numpy_sample_logprob_matches_torch():
     fast = net.numpy_policy()
     obs = np.ones(5, dtype=np.float32)
     a, logp = fast.sample(obs, np.random.default_rng(3))
-    torch_logp = net.log_prob(torch.from_numpy(obs)[None], torch.tensor(a[None], dtype=torch.float32))
+    torch_logp = net.log_prob(torch.from_numpy(obs)[None],
+                              torch.tensor(a[None], dtype=torch.float32))
     assert abs(float(torch_logp.detach()) - logp) < 1e-4
 
 

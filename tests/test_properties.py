@@ -9,10 +9,10 @@ import gymnasium as gym
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from strategies import N_FEATURES, inputs, trees
 
 from sreinforce.policies.symbolic import SymbolicPolicy
 from sreinforce.symbolic.expression import Expression
-from strategies import N_FEATURES, inputs, trees
 
 NAMES = [f"s{i}" for i in range(N_FEATURES)]
 

@@ -24,7 +24,7 @@ def test_batched_gradient_equals_step_by_step_autograd():
         probs = agent.net.probs(torch.from_numpy(traj.obs[t : t + 1]))[0]
         total = total - torch.log(probs[int(traj.actions[t])]) * g[t]
     total.backward()
-    for b, p in zip(batched, agent.net.parameters()):
+    for b, p in zip(batched, agent.net.parameters(), strict=True):
         torch.testing.assert_close(b, p.grad, rtol=1e-4, atol=1e-4)
     # the rollout's stored log-probs are the torch policy's
     np.testing.assert_allclose(traj.behavior_logp, logp.detach().numpy(), atol=1e-5)

@@ -28,18 +28,20 @@ def quiet_env_warnings() -> None:
 
 
 def _import_module_of(env_id: str) -> str:
-    """``my_pkg.envs:MyEnv-v0`` imports ``my_pkg.envs`` (which registers the id) and returns the id."""
+    """``my_pkg.envs:MyEnv-v0`` imports ``my_pkg.envs`` (which registers the id); returns the id."""
     if ":" not in env_id:
         return env_id
     module, _, name = env_id.partition(":")
     try:
         importlib.import_module(module)
     except ImportError as exc:
-        raise UserError(f"cannot import module '{module}' for environment '{env_id}': {exc}") from None
+        raise UserError(f"cannot import module '{module}' for environment '{env_id}': "
+                        f"{exc}") from None
     return name
 
 
-def make_env(env_id: str, seed: int | None = None, env_kwargs: dict[str, Any] | None = None,
+def make_env(env_id: str, seed: int | None = None,
+             env_kwargs: dict[str, Any] | None = None,
              render_mode: str | None = None) -> gym.Env:
     """Make and check a gymnasium environment.
 
