@@ -141,3 +141,19 @@ def test_describe_counts_validity_uniqueness_novelty():
     assert m["uniqueness"] == 0.75  # CCO and OCC are one molecule
     assert m["novelty"] == pytest.approx(2 / 3)
     assert m["in_range_predictor"] == 1.0 and not rows[3]["valid"]
+
+
+def test_pretrain_cli_on_a_tiny_corpus(tmp_path, capsys):
+    from sreinforce.cli import main
+
+    corpus = tmp_path / "tiny.smi"
+    corpus.write_text("smiles\nCCO\nc1ccccc1\nCC(=O)O\nCCN\nCCCl\nC1CCCCC1\nOCC(O)CO\n")
+    out = tmp_path / "w"
+    argv = ["chem", "pretrain", "--corpus", str(corpus), "--out", str(out), "--steps", "3",
+            "--hidden", "16", "--stack-width", "2", "--stack-depth", "4", "--epochs", "1",
+            "--labels", "crippen"]
+    assert main(argv) == 0
+    assert {"generator.pt", "generator.json", "predictor-crippen.pt"} <= {
+        p.name for p in out.iterdir()}
+    assert "corpus: 7 SMILES" in capsys.readouterr().out
+    assert main(["chem", "pretrain", "--corpus", str(tmp_path / "none.smi")]) == 2

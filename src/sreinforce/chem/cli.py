@@ -46,7 +46,8 @@ def cmd_pretrain(args: argparse.Namespace) -> int:
         config = GeneratorConfig(hidden=args.hidden, stack_width=args.stack_width,
                                  stack_depth=args.stack_depth)
         meta = pretrain_generator(corpus, out, config, steps=args.steps, minutes=args.minutes,
-                                  batch=args.batch, seed=args.seed, log=log)
+                                  batch=args.batch, seed=args.seed,
+                                  stop_after=args.stop_after, log=log)
         print(f"generator: {meta['steps']} steps, {meta['history'][-1]['valid']:.1%} valid, "
               f"written to {out / 'generator.pt'}")
     if args.model in ("predictor", "all"):
@@ -84,6 +85,8 @@ def add_commands(sub) -> None:
     p.add_argument("--out", default="runs/chem-pretrain")
     p.add_argument("--steps", type=int, default=12000, help="generator optimiser steps")
     p.add_argument("--minutes", type=float, default=None, help="wall-time cap of the generator")
+    p.add_argument("--stop-after", type=int, default=None,
+                   help="stop the generator at this step (replays a run --minutes cut short)")
     p.add_argument("--batch", type=int, default=128)
     p.add_argument("--hidden", type=int, default=256)
     p.add_argument("--stack-width", type=int, default=16)
@@ -108,7 +111,9 @@ def add_commands(sub) -> None:
     p.add_argument("--n-policy-replay", type=int, default=10)
     p.add_argument("--n-to-generate", type=int, default=1000)
     p.add_argument("--gamma", type=float, default=0.97)
-    p.add_argument("--lr", type=float, default=None)
+    p.add_argument("--lr", type=float, default=None, help="Adam learning rate")
+    p.add_argument("--baseline", choices=("none", "mean"), default=None,
+                   help="none: ReLeaSE's weights R*gamma^t; mean: subtract the batch mean reward")
     p.add_argument("--sr-generations", type=int, default=None)
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=_guarded(cmd_train))

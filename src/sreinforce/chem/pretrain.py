@@ -20,6 +20,7 @@ from sreinforce.chem.generator import save as save_generator
 from sreinforce.chem.predictor import LogPPredictor, PredictorConfig
 from sreinforce.chem.predictor import save as save_predictor
 from sreinforce.chem.vocab import decode, pad_batch
+from sreinforce.errors import UserError
 from sreinforce.runio import write_json
 
 Log = Callable[[str], None]
@@ -34,10 +35,12 @@ def length_batches(smiles: list[str], batch: int, rng: random.Random) -> list[li
 
 
 def split(items: list, holdout: float, seed: int) -> tuple[list, list]:
-    """Deterministic train / held-out split."""
+    """Deterministic train / held-out split; at least one item on each side."""
+    if len(items) < 2:
+        raise UserError(f"need at least 2 training examples, got {len(items)}")
     idx = list(range(len(items)))
     random.Random(seed).shuffle(idx)
-    n_hold = int(round(holdout * len(items)))
+    n_hold = min(max(1, int(round(holdout * len(items)))), len(items) - 1)
     hold = set(idx[:n_hold])
     return ([x for i, x in enumerate(items) if i not in hold],
             [x for i, x in enumerate(items) if i in hold])
@@ -53,8 +56,12 @@ def validity(model: StackGRU, n: int, seed: int) -> float:
 def pretrain_generator(corpus: list[str], out: Path, config: GeneratorConfig | None = None,
                        steps: int = 12000, minutes: float | None = None, batch: int = 128,
                        lr: float = 2e-3, seed: int = 0, eval_every: int = 500,
-                       log: Log = print) -> dict:
-    """Adam with cosine decay to lr/20 over ``steps``; writes out/generator.pt + .json."""
+                       stop_after: int | None = None, log: Log = print) -> dict:
+    """Adam with cosine decay to lr/20 over ``steps``; writes out/generator.pt + .json.
+
+    ``stop_after`` ends training at that step with the schedule still laid out over ``steps``:
+    it replays a run that ``minutes`` cut short (both are recorded in generator.json).
+    """
     torch.manual_seed(seed)
     rng = random.Random(seed)
     train, held = split(corpus, 0.02, seed)
@@ -78,7 +85,7 @@ def pretrain_generator(corpus: list[str], out: Path, config: GeneratorConfig | N
             f"{row['minutes']:.1f} min")
         return row
 
-    while step < steps:
+    while step < min(steps, stop_after or steps):
         if minutes is not None and time.time() - start > 60 * minutes:
             log(f"time limit of {minutes} min reached at step {step}")
             break

@@ -139,3 +139,17 @@ def comparison_lines(runs: dict[str, dict[str, Any]]) -> list[str]:
         lines.append(f"| {label} | - | " + " | ".join(f"{v:.2f}" if isinstance(v, float)
                                                         else str(v) for v in vals) + " |")
     return lines
+
+
+def combine(out: Path, runs: dict[str, Path]) -> dict[str, Any]:
+    """Several run directories into one summary.json and one reward.png (all curves)."""
+    from sreinforce.runio import write_json
+
+    summaries = {name: read_json(d / "summary.json") for name, d in runs.items()}
+    plot_rewards(out / "reward.png", {name: read_csv(d / "iterations.csv")
+                                      for name, d in runs.items()})
+    combined = {name: {**s, "goals": [{"goal": g, "measured": m, "met": ok}
+                                      for g, m, ok in goals(s)]}
+                for name, s in summaries.items()}
+    write_json(out / "summary.json", combined)
+    return combined

@@ -55,7 +55,9 @@ class ReleaseConfig:
     """Molecules sampled after each iteration for monitoring."""
     gamma: float = 0.97
     """Discount: token t of a molecule with reward R gets weight R * gamma^t (ReLeaSE's code)."""
-    lr: float = 1e-4
+    baseline: str = "none"
+    """'none' (ReLeaSE's code) or 'mean': R - mean R of the step's batch (variance reduction)."""
+    lr: float = 3e-5
     """Adam learning rate of the fine-tuning (ReLeaSE: Adadelta 0.001)."""
     grad_clip: float = 3.0
     """Gradient-norm clip of each step (ReLeaSE's grad_clipping option)."""
@@ -104,6 +106,8 @@ class ReleaseConfig:
                      "max_tries", "sr_every", "sr_start"):
             if getattr(self, name) < 1:
                 raise UserError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.baseline not in ("none", "mean"):
+            raise UserError(f"baseline must be none or mean, got '{self.baseline}'")
         if not 0 < self.gamma <= 1:
             raise UserError(f"gamma must be in (0, 1], got {self.gamma}")
         return self
@@ -183,7 +187,10 @@ def policy_step(model: StackGRU, opt: torch.optim.Optimizer, batch: dict[str, An
     ids_t, mask_t = torch.from_numpy(ids), torch.from_numpy(mask)
     logp = model.token_logp(ids_t, mask_t)
     tmask = mask[:, 1:]
-    w = torch.from_numpy(discounted_weights(batch["rewards"], tmask, config.gamma)).float()
+    rewards = batch["rewards"]
+    if config.baseline == "mean":
+        rewards = rewards - rewards.mean()
+    w = torch.from_numpy(discounted_weights(rewards, tmask, config.gamma)).float()
     B = len(batch["seqs"])
     stats: dict[str, float] = {}
     if use_is:
