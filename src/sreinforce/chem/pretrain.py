@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from sreinforce.algorithms.distill import r2_score
 from sreinforce.chem.generator import GeneratorConfig, StackGRU
 from sreinforce.chem.generator import save as save_generator
 from sreinforce.chem.predictor import LogPPredictor, PredictorConfig
@@ -143,7 +144,7 @@ def pretrain_predictor(smiles: list[str], labels: np.ndarray, out: Path,
             step += 1
         pred = model.predict([s for s, _ in held])
         rmse = float(np.sqrt(np.mean((pred - held_y) ** 2)))
-        r2 = 1.0 - float(np.mean((pred - held_y) ** 2) / np.var(held_y))
+        r2 = r2_score(held_y, pred)
         history.append({"epoch": epoch, "minutes": (time.time() - start) / 60,
                         "held_rmse": rmse, "held_r2": r2})
         log(f"predictor epoch {epoch}: held-out RMSE {rmse:.3f}, R2 {r2:.3f}")
