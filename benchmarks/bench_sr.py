@@ -6,8 +6,11 @@ fit time and held-out R2, the formula of the median-R2 seed, and the evaluations
 warm-started operon refit (3 generations, seeded with the previous Pareto front) on a fresh
 sample, the way S-REINFORCE refits every 10 episodes.
 
-Run: ``.venv/bin/python benchmarks/bench_sr.py`` (about a minute per gplearn fit on 2 cores).
-Part (b) of issue 3 (real REINFORCE data) is not here yet.
+Part (b): real (state, pi_theta(a0|s)) data from a REINFORCE policy on CartPole-v0 (300
+episodes at lr 1e-3, seed 0), trained in the benchmark: one trajectory to fit, the next one
+held out, as S-REINFORCE sees them.
+
+Run: ``.venv/bin/python benchmarks/bench_sr.py [--data synthetic,real]`` (gplearn ~12 s a fit).
 """
 
 from __future__ import annotations
@@ -35,6 +38,24 @@ def target(X: np.ndarray, rng: np.random.Generator, noise: float) -> np.ndarray:
     return 0.52 - 2 * X[:, 2] - 0.595 * X[:, 3] + noise * rng.normal(size=len(X))
 
 
+def real_data() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """States and pi_theta(a0|s) of a trained REINFORCE policy: one episode to fit, one held out."""
+    import torch
+
+    from sreinforce.algorithms.reinforce import Reinforce
+    from sreinforce.algorithms.rollout import rollout
+
+    agent = Reinforce.from_preset("cartpole", seed=0, lr=1e-3).learn(300, progress=False)
+    out = []
+    for env_seed in (50_000, 50_001):
+        obs = rollout(agent.env, agent.net.numpy_policy(), env_seed,
+                      np.random.default_rng(env_seed)).obs
+        with torch.no_grad():
+            p0 = agent.net.probs(torch.from_numpy(obs))[:, 0].double().numpy()
+        out += [obs.astype(np.float64), p0]
+    return out[0], out[1], out[2], out[3]
+
+
 def r2(y: np.ndarray, p: np.ndarray) -> float:
     return float(1 - np.sum((y - p) ** 2) / np.sum((y - y.mean()) ** 2))
 
@@ -44,11 +65,20 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--noise", type=float, default=0.05)
     parser.add_argument("--backends", default="operon,gplearn")
+    parser.add_argument("--data", default="synthetic,real")
     args = parser.parse_args()
+    for data in args.data.split(","):
+        rng = np.random.default_rng(12345)
+        if data == "synthetic":
+            X, Xt = cartpole_states(200, rng), cartpole_states(1000, rng)
+            y, yt = target(X, rng, args.noise), target(Xt, rng, 0.0)
+        else:
+            X, y, Xt, yt = real_data()
+        print(f"\n=== {data} data: {len(X)} rows to fit, {len(Xt)} held out ===")
+        compare(args, X, y, Xt, yt, rng if data == "synthetic" else None)
 
-    rng = np.random.default_rng(12345)
-    X, Xt = cartpole_states(200, rng), cartpole_states(1000, rng)
-    y, yt = target(X, rng, args.noise), target(Xt, rng, 0.0)
+
+def compare(args, X, y, Xt, yt, rng) -> None:
     summary = {}
     for backend in args.backends.split(","):
         runs = []
@@ -70,7 +100,7 @@ def main() -> None:
         ratio = summary["gplearn"][0] / summary["operon"][0]
         print(f"\nspeed ratio gplearn/operon: {ratio:.1f}x; "
               f"R2 operon {summary['operon'][1]:.5f} vs gplearn {summary['gplearn'][1]:.5f}")
-    if "operon" in summary:
+    if "operon" in summary and rng is not None:
         first = summary["operon"][2]
         X2 = cartpole_states(200, rng)
         y2 = target(X2, rng, args.noise)
@@ -81,7 +111,6 @@ def main() -> None:
         print(f"\noperon warm refit (3 generations, {len(first.pareto_)} seeds): "
               f"{warm.stats_['fit_time_s']:.3f} s, held-out R2 {r2(yt, warm.predict(Xt)):.5f}, "
               f"evals {warm.stats_['evaluations']}, {warm.expression_}")
-
 
 if __name__ == "__main__":
     main()
