@@ -232,7 +232,8 @@ def plot_preset(preset: str, runs: list[dict[str, Any]], path: Path) -> None:
         curves = np.stack([moving_average(r["returns"][:n]) for r in group])
         x = np.arange(1, n + 1)
         mean, std = curves.mean(axis=0), curves.std(axis=0)
-        line, = ax.plot(x, mean, lw=1.4, label=f"{algo} ({len(group)} seeds)")
+        style = "--" if algo.endswith("no-is") else "-"  # no-IS trains the NN as REINFORCE does
+        line, = ax.plot(x, mean, lw=1.4, ls=style, label=f"{algo} ({len(group)} seeds)")
         ax.fill_between(x, mean - std, mean + std, color=line.get_color(), alpha=0.2, lw=0)
     sr = [r for r in runs if r["config"]["algo"] == "s-reinforce"]
     if sr:
@@ -315,7 +316,8 @@ def build_report(exp_dir: Path, out: Path | None = None, episodes: int = 100,
         "experiment_wall_seconds": float(sum(i.get("wall_seconds", 0.0) for i in invocations)),
         "sr": {"backend": first["sr_backend"], "budget": first["sr_budget"],
                "population": first["sr_population"], "generations": first["sr_generations"],
-               "warm_generations": first["sr_warm_generations"]},
+               "warm_generations": first["sr_warm_generations"],
+               "warm_population": first.get("sr_warm_population")},
         "fresh_episodes": episodes, "report_seconds": time.perf_counter() - t0}
     from sreinforce.experiments.run import git_commit, machine
     report["report_git_commit"], report["report_machine"] = git_commit(), machine()
@@ -420,7 +422,8 @@ def render_markdown(report: dict[str, Any]) -> str:
     sr = report["sr"]
     lines.append(f"- SR: backend {sr['backend']}, budget {sr['budget']} (population "
                  f"{sr['population']}, {sr['generations']} generations per full fit, "
-                 f"{sr['warm_generations']} per warm refit)")
+                 f"{sr['warm_generations']} generations x population "
+                 f"{sr['warm_population']} per warm refit)")
     for i, inv in enumerate(report["invocations"], 1):
         m = inv.get("machine", {})
         lines.append(f"- call {i}: `{' '.join(inv.get('command', []))}`; commit "
