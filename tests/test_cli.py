@@ -57,3 +57,11 @@ def test_console_script_runs():
     r = subprocess.run([sys.executable, "-m", "sreinforce.cli", "presets"], capture_output=True,
                        text=True)
     assert r.returncode == 0 and "cartpole" in r.stdout and "LunarLanderContinuous-v3" in r.stdout
+
+
+def test_tensorboard_option_writes_event_file(tmp_path):
+    out = tmp_path / "tb"
+    assert main(["train", "--preset", "cartpole", "--episodes", "5", "--eval-episodes", "1",
+                 "--tensorboard", "--quiet", "--out", str(out)]) == 0
+    events = list((out / "tensorboard").glob("events.out.tfevents.*"))
+    assert events and events[0].stat().st_size > 0

@@ -47,6 +47,8 @@ class Config:
                                    default=0)
     torch_threads: int = _help("torch intra-op threads, fixed so results do not depend on the "
                                "process that runs them", default=1)
+    tensorboard: bool = _help("also log return, length, loss and IS statistics to "
+                              "DIR/tensorboard (needs the tensorboard extra)", default=False)
     checkpoint_every: int = _help("write checkpoint.pt every N episodes (0 = only at the end)",
                                   default=50)
     eval_episodes: int = _help("fresh episodes (env seeds 10000+i) for the final evaluation",

@@ -137,6 +137,7 @@ class Agent:
             logs = {"metrics.csv": CsvLog(out_dir / "metrics.csv", METRICS_COLUMNS),
                     "timing.csv": CsvLog(out_dir / "timing.csv", TIMING_COLUMNS),
                     **self._open_logs(out_dir)}
+        tb = _tensorboard(out_dir) if out_dir is not None and self.config.tensorboard else None
         start = time.perf_counter()
         first, last = self.episode + 1, self.episode + n
         window: deque[float] = deque(maxlen=FINAL_WINDOW)
@@ -160,6 +161,10 @@ class Agent:
                     if logs:
                         logs["metrics.csv"].write(result["row"])
                         logs["timing.csv"].write(result["timing"])
+                    if tb is not None:
+                        for key, value in result["row"].items():
+                            if key not in ("episode", "sampler") and value is not None:
+                                tb.add_scalar(f"train/{key}", value, episode)
                     bar.update(episode, float(np.mean(window)),
                                result["timing"]["steps_per_second"])
                     if sigint.stop:
@@ -175,6 +180,8 @@ class Agent:
         finally:
             for log in logs.values():
                 log.close()
+            if tb is not None:
+                tb.close()
             self._close_logs()
         if out_dir is not None:
             write_json(out_dir / "summary.json", self.summary())
@@ -332,6 +339,15 @@ class Agent:
 
     def _load_extra(self, run_dir: Path) -> None:
         return None
+
+
+def _tensorboard(out_dir: Path) -> Any:
+    try:
+        from torch.utils.tensorboard import SummaryWriter
+    except ImportError:
+        raise UserError("--tensorboard needs the tensorboard package: "
+                        "pip install sreinforce[tensorboard]") from None
+    return SummaryWriter(log_dir=str(out_dir / "tensorboard"))
 
 
 def read_checkpoint(run_dir: Path) -> dict[str, Any] | None:
