@@ -15,6 +15,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from sreinforce.chem import checkpoint
 from sreinforce.chem.vocab import END_ID, N_TOKENS, START_ID
 
 
@@ -124,12 +125,8 @@ class StackGRU(nn.Module):
 
 
 def save(model: StackGRU, path, meta: dict | None = None) -> None:
-    torch.save({"config": model.config.to_dict(), "state_dict": model.state_dict(),
-                "meta": meta or {}}, path)
+    checkpoint.save(model, path, meta)
 
 
 def load(path) -> tuple[StackGRU, dict]:
-    blob = torch.load(path, map_location="cpu", weights_only=True)
-    model = StackGRU(GeneratorConfig(**blob["config"]))
-    model.load_state_dict(blob["state_dict"])
-    return model, blob.get("meta", {})
+    return checkpoint.load(path, StackGRU, GeneratorConfig)

@@ -10,6 +10,7 @@ import torch
 from torch import nn
 from torch.nn.utils.rnn import pack_padded_sequence
 
+from sreinforce.chem import checkpoint
 from sreinforce.chem.vocab import N_TOKENS, pad_batch
 
 
@@ -63,12 +64,8 @@ class LogPPredictor(nn.Module):
 
 
 def save(model: LogPPredictor, path, meta: dict | None = None) -> None:
-    torch.save({"config": model.config.to_dict(), "state_dict": model.state_dict(),
-                "meta": meta or {}}, path)
+    checkpoint.save(model, path, meta)
 
 
 def load(path) -> tuple[LogPPredictor, dict]:
-    blob = torch.load(path, map_location="cpu", weights_only=True)
-    model = LogPPredictor(PredictorConfig(**blob["config"]))
-    model.load_state_dict(blob["state_dict"])
-    return model, blob.get("meta", {})
+    return checkpoint.load(path, LogPPredictor, PredictorConfig)
