@@ -65,3 +65,49 @@ def test_tensorboard_option_writes_event_file(tmp_path):
                  "--tensorboard", "--quiet", "--out", str(out)]) == 0
     events = list((out / "tensorboard").glob("events.out.tfevents.*"))
     assert events and events[0].stat().st_size > 0
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--sr-functions", "add,tan"], "unknown function(s) 'tan' in function_set; valid:"),
+    (["--sr-functions", "add,neg", "--sr-backend", "operon"], "not available with backend"),
+    (["--sr-tournament", "5000"], "exceeds population_size"),
+    (["--sr-p-crossover", "0.95"], "> 1"),
+])
+def test_bad_sr_settings_fail_before_training(argv, needle, tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["train", "--algo", "s-reinforce", "--out", str(out), *argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and needle in err
+    assert not out.exists()
+
+
+def test_env_nan_stops_with_checkpoint_and_message(tmp_path, capsys):
+    import gymnasium as gym
+    import numpy as np
+
+    class NanCartPole(gym.Wrapper):
+        episodes = 0
+
+        def reset(self, **kw):
+            NanCartPole.episodes += 1
+            self.t = 0
+            return self.env.reset(**kw)
+
+        def step(self, action):
+            obs, r, term, trunc, info = self.env.step(action)
+            self.t += 1
+            if NanCartPole.episodes == 3 and self.t == 5:
+                obs = np.full_like(obs, np.nan)
+            return obs, r, term, trunc, info
+
+    gym.register("NanCartPole-v0", entry_point=lambda **kw: NanCartPole(
+        gym.make("CartPole-v1", **kw).unwrapped), max_episode_steps=200)
+    out = tmp_path / "nan"
+    assert main(["train", "--env", "NanCartPole-v0", "--episodes", "10", "--quiet",
+                 "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "non-finite observation in training episode 3, step 5" in err
+    assert "checkpoint of episode 2 saved" in err
+    assert (out / "metrics.csv").read_text().count("\n") == 3  # header + 2 episodes
+    assert not (out / "summary.json").exists()

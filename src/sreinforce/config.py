@@ -134,7 +134,20 @@ class Config:
         for ok, message in checks:
             if not ok:
                 raise UserError(message)
+        if self.algo == "s-reinforce":
+            self._check_sr()
         return self
+
+    def _check_sr(self) -> None:
+        """The SR settings, checked now rather than at the first fit hundreds of episodes in."""
+        from sreinforce.algorithms.distill import regressor_params
+        from sreinforce.symbolic import SymbolicRegressor
+
+        for warm in (False, True):
+            try:
+                SymbolicRegressor(**regressor_params(self, warm)).check_params()
+            except ValueError as exc:
+                raise UserError(f"bad SR setting: {exc}") from None
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)

@@ -137,6 +137,10 @@ class SymbolicRegressor(RegressorMixin, BaseEstimator):
         self.warm_start_programs = warm_start_programs
 
     # ------------------------------------------------------------------ validation
+    def check_params(self) -> dict[str, Any]:
+        """Validate every hyperparameter (ValueError naming the bad one) without fitting."""
+        return self._checked_params()
+
     def _checked_params(self) -> dict[str, Any]:
         if self.backend not in BACKENDS:
             raise ValueError(f"unknown backend {self.backend!r}; valid: {', '.join(BACKENDS)}")
