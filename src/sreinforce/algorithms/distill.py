@@ -62,8 +62,10 @@ class Fitter:
         self.sync = sync
         self._proc: subprocess.Popen | None = None
         self._pending: dict[int, list[dict[str, Any]] | None] = {}
+        self._requests: dict[int, list[dict[str, Any]]] = {}
 
     def submit(self, episode: int, requests: list[dict[str, Any]]) -> None:
+        self._requests[episode] = requests
         if self.sync:
             self._pending[episode] = [fit_one(r) for r in requests]
             return
@@ -82,6 +84,7 @@ class Fitter:
         if min(self._pending) != episode:
             raise RuntimeError(f"fit {min(self._pending)} is still pending before {episode}")
         done = self._pending.pop(episode)
+        self._requests.pop(episode)
         return done if done is not None else self._read(episode)
 
     def _read(self, episode: int) -> list[dict[str, Any]]:
@@ -94,15 +97,15 @@ class Fitter:
             raise RuntimeError(f"SR fit of episode {episode} failed in the worker:\n{payload}")
         return payload
 
-    def wait_all(self) -> dict[int, list[dict[str, Any]]]:
-        """Wait for every fit in flight and keep the results pending (for a checkpoint)."""
-        for episode in sorted(self._pending):
-            if self._pending[episode] is None:
-                self._pending[episode] = self._read(episode)
-        return dict(self._pending)
+    def pending_requests(self) -> dict[int, list[dict[str, Any]]]:
+        """The requests of fits not yet collected. A fit is a pure function of its request,
+        so a checkpoint stores these instead of waiting for the results."""
+        return dict(self._requests)
 
-    def restore(self, pending: dict[int, list[dict[str, Any]]]) -> None:
-        self._pending = dict(pending)
+    def restore(self, requests: dict[int, list[dict[str, Any]]]) -> None:
+        """Submit again the fits a checkpoint had in flight (same requests, same results)."""
+        for episode in sorted(requests):
+            self.submit(episode, requests[episode])
 
     def close(self) -> None:
         if self._proc is not None:
@@ -110,6 +113,7 @@ class Fitter:
             self._proc.wait(timeout=60)
             self._proc = None
         self._pending.clear()
+        self._requests.clear()
 
 
 def _worker_main() -> None:

@@ -54,6 +54,14 @@ def fit_episodes(config) -> list[int]:
     return [e for e in range(c.sr_start, c.episodes + 1) if e % c.sr_every == 0]
 
 
+def _request(stored: dict[str, Any]) -> dict[str, Any]:
+    """A fit request back from its checkpoint form (tensors and JSON)."""
+    params = json.loads(stored["params"])
+    params["function_set"] = tuple(params["function_set"])
+    return {"X": stored["X"].numpy(), "y": stored["y"].numpy(), "seed": int(stored["seed"]),
+            "params": params, "warm": json.loads(stored["warm"])}
+
+
 class SReinforce(Agent):
     """REINFORCE plus periodic distillation into formulas and importance-sampled episodes.
 
@@ -189,8 +197,11 @@ class SReinforce(Agent):
         self._fits_log = None
 
     def _extra_state(self) -> dict[str, Any]:
-        """SR state as JSON and tensors; a fit in flight is waited for and stored."""
-        pending = self._fitter.wait_all()
+        """SR state as JSON and tensors; a fit in flight is stored as its request."""
+        pending = {str(e): [{"X": torch.from_numpy(r["X"]), "y": torch.from_numpy(r["y"]),
+                             "seed": r["seed"], "params": json.dumps(r["params"]),
+                             "warm": json.dumps(r["warm"])} for r in requests]
+                   for e, requests in self._fitter.pending_requests().items()}
         last = {}
         if self._last_fit is not None:
             e, X, Y = self._last_fit
@@ -200,7 +211,7 @@ class SReinforce(Agent):
                 "warm": json.dumps(self._warm),
                 "window": [torch.from_numpy(o) for o in self._window],
                 "since_fit": [torch.from_numpy(o) for o in self._since_fit],
-                "last_fit": last, "pending": json.dumps({str(k): v for k, v in pending.items()}),
+                "last_fit": last, "pending": pending,
                 "sr_seconds": self.sr_seconds, "sr_fits": self.sr_fits,
                 "n_is_episodes": self.n_is_episodes}
 
@@ -214,7 +225,8 @@ class SReinforce(Agent):
         last = extra["last_fit"]
         self._last_fit = (int(last["episode"]), last["X"].numpy(), last["Y"].numpy()) if last \
             else None
-        self._fitter.restore({int(k): v for k, v in json.loads(extra["pending"]).items()})
+        self._fitter.restore({int(e): [_request(r) for r in requests]
+                              for e, requests in extra["pending"].items()})
         self.sr_seconds = float(extra["sr_seconds"])
         self.sr_fits = int(extra["sr_fits"])
         self.n_is_episodes = int(extra["n_is_episodes"])
