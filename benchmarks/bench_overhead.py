@@ -37,6 +37,7 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=2000)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--skip-paper", action="store_true", help="skip the paper-budget run")
+    p.add_argument("--repeats", type=int, default=3, help="median wall time of N repeats")
     args = p.parse_args()
     variants = [("REINFORCE", "reinforce", {}),
                 ("S-REINFORCE fast, worker", "s-reinforce", {}),
@@ -46,7 +47,10 @@ def main() -> None:
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
         for i, (name, algo, kw) in enumerate(variants):
-            results[name] = run(algo, Path(tmp) / str(i), args.episodes, args.seed, **kw)
+            reps = 1 if kw.get("sr_budget") == "paper" else args.repeats
+            runs = [run(algo, Path(tmp) / f"{i}-{r}", args.episodes, args.seed, **kw)
+                    for r in range(reps)]
+            results[name] = sorted(runs, key=lambda r: r["wall"])[len(runs) // 2]
     base = results["REINFORCE"]["wall"]
     print(f"{'variant':28s} {'wall s':>8s} {'ratio':>6s} {'rollout':>8s} {'update':>7s} "
           f"{'SR wait':>8s} {'SR cpu':>7s} {'final':>7s} {'sym greedy':>10s}")
@@ -55,7 +59,8 @@ def main() -> None:
         print(f"{name:28s} {r['wall']:8.1f} {r['wall'] / base:6.2f} {r['rollout_seconds']:8.1f} "
               f"{r['update_seconds']:7.1f} {r['sr_wait_seconds']:8.1f} {r['sr_cpu']:7.1f} "
               f"{r['final']:7.1f} {sym:>10s}")
-    print("target: fast, worker ratio <= 1.5")
+    print(f"wall: median of {args.repeats} repeats (paper budget: 1 run); "
+          "target: fast, worker ratio <= 1.5")
 
 
 if __name__ == "__main__":

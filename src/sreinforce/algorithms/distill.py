@@ -69,12 +69,16 @@ class Fitter:
         if self.sync:
             self._pending[episode] = [fit_one(r) for r in requests]
             return
-        if self._proc is None:
-            self._proc = subprocess.Popen([sys.executable, "-m", "sreinforce.algorithms.distill"],
-                                          stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        self.start()
         pickle.dump(requests, self._proc.stdin, protocol=pickle.HIGHEST_PROTOCOL)
         self._proc.stdin.flush()
         self._pending[episode] = None
+
+    def start(self) -> None:
+        """Start the worker now, so its imports overlap with the episodes before the first fit."""
+        if not self.sync and self._proc is None:
+            self._proc = subprocess.Popen([sys.executable, "-m", "sreinforce.algorithms.distill"],
+                                          stdin=subprocess.PIPE, stdout=subprocess.PIPE)
 
     def has(self, episode: int) -> bool:
         return episode in self._pending
@@ -121,6 +125,9 @@ def _worker_main() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C: the parent checkpoints, then closes us
     out = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)
+    import pyoperon  # noqa: F401  - pay the imports while the parent trains its first episodes
+
+    import sreinforce.symbolic.regressor  # noqa: F401
     while True:
         try:
             requests = pickle.load(sys.stdin.buffer)

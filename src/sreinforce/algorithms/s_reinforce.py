@@ -90,6 +90,7 @@ class SReinforce(Agent):
 
     # --- Algorithm 1 --------------------------------------------------------------------
     def _sampler(self, episode: int) -> tuple[str, Any]:
+        self._fitter.start()
         due = episode - self.config.sr_every
         if self._fitter.has(due):
             self._install(due)
