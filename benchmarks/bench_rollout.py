@@ -26,8 +26,10 @@ def ours(episodes: int) -> float:
     return sum(agent.returns) / (time.perf_counter() - start)
 
 
-def naive(episodes: int) -> float:
-    """What a per-step REINFORCE loop does: torch forward with autograd at every step."""
+def naive(episodes: int, distribution: bool = False) -> float:
+    """What a per-step REINFORCE loop does: torch forward with autograd at every step, the
+    action drawn with torch.multinomial or (``distribution``) torch.distributions.Categorical,
+    the idiom of most REINFORCE tutorials."""
     agent = Reinforce.from_preset("cartpole", seed=0)
     net, opt, env = agent.net, agent.optimizer, agent.env
     gen = torch.Generator().manual_seed(0)
@@ -37,8 +39,14 @@ def naive(episodes: int) -> float:
         logps, rewards, done = [], [], False
         while not done:
             probs = net.probs(torch.as_tensor(obs)[None])[0]
-            a = int(torch.multinomial(probs, 1, generator=gen))
-            logps.append(torch.log(probs[a]))
+            if distribution:
+                dist = torch.distributions.Categorical(probs=probs)
+                a_t = dist.sample()
+                a = int(a_t)
+                logps.append(dist.log_prob(a_t))
+            else:
+                a = int(torch.multinomial(probs, 1, generator=gen))
+                logps.append(torch.log(probs[a]))
             obs, r, term, trunc, _ = env.step(a)
             rewards.append(r)
             done = term or trunc
@@ -72,10 +80,13 @@ def main() -> None:
     args = p.parse_args()
     torch.set_num_threads(1)
     results = {}
-    for name, fn in (("ours", ours), ("naive", naive), ("bare env", bare)):
+    variants = (("ours", ours), ("naive", naive),
+                ("naive Categorical", lambda n: naive(n, distribution=True)), ("bare env", bare))
+    for name, fn in variants:
         results[name] = statistics.median(fn(args.episodes) for _ in range(args.repeats))
-        print(f"{name:9s} {results[name]:10.0f} steps/s (median of {args.repeats})")
+        print(f"{name:17s} {results[name]:10.0f} steps/s (median of {args.repeats})")
     print(f"ratio ours/naive: {results['ours'] / results['naive']:.1f}x (target >= 8x)")
+    print(f"ratio ours/naive Categorical: {results['ours'] / results['naive Categorical']:.1f}x")
     print(f"ratio ours/bare env: {results['ours'] / results['bare env']:.2f}")
 
 
