@@ -125,3 +125,14 @@ def test_experiment_resumes_an_interrupted_run_from_its_checkpoint(tmp_path):
     assert record["executed"] == 1
     ref_metrics = (ref / "cartpole" / "reinforce" / "seed0" / "metrics.csv").read_bytes()
     assert (run_dir / "metrics.csv").read_bytes() == ref_metrics
+
+
+def test_checkpoint_from_another_run_is_a_one_line_error(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["train", "--preset", "cartpole", "--episodes", "5", "--eval-episodes", "1",
+                 "--quiet", "--out", str(out)]) == 0
+    torch.save({"net": {}, "episode": 3}, out / "checkpoint.pt")
+    capsys.readouterr()
+    assert main(["evaluate", str(out), "--episodes", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "does not fit this run" in err

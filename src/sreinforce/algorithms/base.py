@@ -302,7 +302,11 @@ class Agent:
         agent = cls(config=config)
         state = read_checkpoint(run_dir)
         if state is not None:
-            agent._restore(state)
+            try:
+                agent._restore(state)
+            except (KeyError, TypeError, AttributeError, ValueError, RuntimeError) as exc:
+                raise UserError(f"'{run_dir / CHECKPOINT}' does not fit this run or this "
+                                f"sreinforce ({type(exc).__name__}: {exc})") from None
         elif (run_dir / "model.pt").exists():
             agent.net.load_state_dict(torch.load(run_dir / "model.pt", weights_only=True))
         else:

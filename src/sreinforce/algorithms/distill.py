@@ -111,6 +111,11 @@ class Fitter:
         for episode in sorted(requests):
             self.submit(episode, requests[episode])
 
+    def restore_results(self, results: dict[int, list[dict[str, Any]]]) -> None:
+        """Fits a checkpoint holds as finished results (the older checkpoint form)."""
+        for episode, done in results.items():
+            self._pending[episode], self._requests[episode] = done, []
+
     def close(self) -> None:
         if self._proc is not None:
             self._proc.stdin.close()

@@ -226,8 +226,12 @@ class SReinforce(Agent):
         last = extra["last_fit"]
         self._last_fit = (int(last["episode"]), last["X"].numpy(), last["Y"].numpy()) if last \
             else None
-        self._fitter.restore({int(e): [_request(r) for r in requests]
-                              for e, requests in extra["pending"].items()})
+        pending = extra["pending"]
+        if isinstance(pending, str):  # older checkpoints stored the finished fits' results
+            self._fitter.restore_results({int(e): r for e, r in json.loads(pending).items()})
+        else:
+            self._fitter.restore({int(e): [_request(r) for r in requests]
+                                  for e, requests in pending.items()})
         self.sr_seconds = float(extra["sr_seconds"])
         self.sr_fits = int(extra["sr_fits"])
         self.n_is_episodes = int(extra["n_is_episodes"])
