@@ -306,7 +306,8 @@ class Agent:
                 agent._restore(state)
             except (KeyError, TypeError, AttributeError, ValueError, RuntimeError) as exc:
                 raise UserError(f"'{run_dir / CHECKPOINT}' does not fit this run or this "
-                                f"sreinforce ({type(exc).__name__}: {exc})") from None
+                                f"sreinforce ({type(exc).__name__}: "
+                                f"{str(exc).strip().splitlines()[0]})") from None
         elif (run_dir / "model.pt").exists():
             agent.net.load_state_dict(torch.load(run_dir / "model.pt", weights_only=True))
         else:
