@@ -85,3 +85,18 @@ class _Random:
 
     def greedy(self, obs):
         return 0
+
+
+def test_learn_never_appends_to_another_run(tmp_path):
+    from sreinforce.errors import UserError
+
+    other = Reinforce("CartPole-v0", seed=2, eval_episodes=1).learn(5, out=tmp_path / "other",
+                                                                    progress=False)
+    before = (tmp_path / "other" / "metrics.csv").read_bytes()
+    agent = Reinforce("CartPole-v0", seed=1, eval_episodes=1).learn(5, out=tmp_path / "mine",
+                                                                    progress=False)
+    import pytest
+    with pytest.raises(UserError, match="already holds a run"):
+        agent.learn(5, out=tmp_path / "other", progress=False)
+    assert (tmp_path / "other" / "metrics.csv").read_bytes() == before
+    assert other.episode == 5

@@ -63,6 +63,7 @@ class Agent:
         self.returns: list[float] = []
         self.wall_seconds = 0.0
         self.sr_wait_seconds = 0.0  # time this episode spent waiting on SR (S-REINFORCE)
+        self._run_dir: Path | None = None  # the run directory this agent trains into
 
     # --- construction -----------------------------------------------------------------
     @classmethod
@@ -199,14 +200,16 @@ class Agent:
     def _prepare_out(self, out_dir: Path, force: bool) -> None:
         """A fresh directory, or this agent's own run continuing; never overwrite another run."""
         config_path = out_dir / "config.json"
-        if config_path.exists() and not force and self.episode == 0:
+        own = self._run_dir is not None and self._run_dir.resolve() == out_dir.resolve()
+        if config_path.exists() and not own and not force:
             raise UserError(f"'{out_dir}' already holds a run: pass --force to overwrite it "
                             "or choose another --out")
         out_dir.mkdir(parents=True, exist_ok=True)
-        if force and self.episode == 0:
+        if not own:
             for name in ("metrics.csv", "timing.csv", "summary.json", "sr_fits.csv",
                          CHECKPOINT, "policy.json"):
                 (out_dir / name).unlink(missing_ok=True)
+        self._run_dir = out_dir
         (out_dir / "summary.json").unlink(missing_ok=True)
         write_json(config_path, self.config_record())
 
@@ -313,6 +316,7 @@ class Agent:
         else:
             raise UserError(f"'{run_dir}' has no checkpoint.pt or model.pt to load")
         agent._load_extra(run_dir)
+        agent._run_dir = run_dir
         return agent
 
     @classmethod
