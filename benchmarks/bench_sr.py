@@ -64,7 +64,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--noise", type=float, default=0.05)
-    parser.add_argument("--backends", default="operon,gplearn")
+    parser.add_argument("--backends", default="operon,operon+polish,gplearn",
+                        help="operon+polish: operon, then least-squares constants on its front")
     parser.add_argument("--data", default="synthetic,real")
     args = parser.parse_args()
     for data in args.data.split(","):
@@ -83,7 +84,9 @@ def compare(args, X, y, Xt, yt, rng) -> None:
     for backend in args.backends.split(","):
         runs = []
         for seed in range(args.seeds):
-            reg = SymbolicRegressor(backend=backend, random_state=seed, **PAPER).fit(X, y)
+            engine, _, extra = backend.partition("+")
+            reg = SymbolicRegressor(backend=engine, random_state=seed, polish=extra == "polish",
+                                    **PAPER).fit(X, y)
             runs.append((r2(yt, reg.predict(Xt)), reg.stats_["fit_time_s"], reg))
             print(f"{backend:8s} seed {seed}: {reg.stats_['fit_time_s']:7.2f} s  "
                   f"R2 {runs[-1][0]:.5f}  evals {reg.stats_['evaluations']}  {reg.expression_}",
@@ -96,10 +99,12 @@ def compare(args, X, y, Xt, yt, rng) -> None:
     for backend, (t, score, reg) in summary.items():
         print(f"{backend:8s}  {t:12.3f}   {score:18.5f}   {reg.stats_['evaluations']:11d}   "
               f"{reg.expression_}")
-    if {"operon", "gplearn"} <= summary.keys():
-        ratio = summary["gplearn"][0] / summary["operon"][0]
-        print(f"\nspeed ratio gplearn/operon: {ratio:.1f}x; "
-              f"R2 operon {summary['operon'][1]:.5f} vs gplearn {summary['gplearn'][1]:.5f}")
+    for fast in ("operon", "operon+polish"):
+        if {fast, "gplearn"} <= summary.keys():
+            ratio = summary["gplearn"][0] / summary[fast][0]
+            print(f"speed ratio gplearn/{fast}: {ratio:.1f}x; R2 {fast} "
+                  f"{summary[fast][1]:.5f} vs gplearn {summary['gplearn'][1]:.5f} "
+                  "(target: >= 30x with R2 >= gplearn's)")
     if "operon" in summary and rng is not None:
         first = summary["operon"][2]
         X2 = cartpole_states(200, rng)

@@ -216,3 +216,29 @@ def test_fit_many_independent_of_n_jobs():
     assert all(r.engine_ is None for r in one)
     with pytest.raises(ValueError, match="seeds"):
         fit_many(X, Y, seeds=[1], **params)
+
+
+def test_polish_refits_constants_and_keeps_structure():
+    from sreinforce.symbolic.expression import Expression
+    from sreinforce.symbolic.regressor import polish_constants
+
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(200, 4))
+    y = 0.52 - 2 * X[:, 2] - 0.595 * X[:, 3]
+    rough = Expression.parse("0.4 - 1.5*s2 - 0.5*s3", n_features=4)
+    fine = polish_constants(rough, X, y)
+    assert fine.complexity == rough.complexity
+    np.testing.assert_allclose(fine.evaluate(X), y, atol=1e-8)
+    exact = Expression.parse("cos(s0)", n_features=4)  # no constants: returned as is
+    assert polish_constants(exact, X, y) is exact
+
+
+def test_polish_option_does_not_lower_train_r2():
+    rng = np.random.default_rng(1)
+    X = rng.uniform(-1, 1, size=(150, 4))
+    y = 0.52 - 2 * X[:, 2] - 0.595 * X[:, 3] + 0.3 * np.cos(X[:, 1])
+    kw = dict(backend="operon", population_size=200, generations=5, random_state=3)
+    plain = SymbolicRegressor(**kw).fit(X, y)
+    polished = SymbolicRegressor(polish=True, **kw).fit(X, y)
+    assert polished.score(X, y) >= plain.score(X, y) - 1e-12
+    assert polished.get_params()["polish"] is True

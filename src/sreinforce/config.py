@@ -79,6 +79,8 @@ class Config:
     sr_functions: tuple = _help("GP basis functions", default=("add", "sub", "mul", "div", "inv",
                                                                 "cos"))
     sr_max_length: int = _help("largest formula, in nodes", default=30)
+    sr_polish: bool = _help("refit the constants of the final Pareto front by least squares "
+                            "(not in the paper)", default=False)
     sr_window: int = _help("fit on the states of the last N trajectories (paper: 1)", default=1)
     sr_sync: bool = _help("fit SR in line instead of in a background worker", default=False)
     discrete_outputs: str = _help("'remainder': K-1 SRs, last action = 1 - sum (paper); 'all': "

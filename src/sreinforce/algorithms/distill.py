@@ -34,7 +34,8 @@ def regressor_params(config: Config, warm: bool) -> dict[str, Any]:
                 p_subtree_mutation=config.sr_p_subtree, p_hoist_mutation=config.sr_p_hoist,
                 p_point_mutation=config.sr_p_point,
                 parsimony_coefficient=config.sr_parsimony,
-                function_set=tuple(config.sr_functions), max_length=config.sr_max_length)
+                function_set=tuple(config.sr_functions), max_length=config.sr_max_length,
+                polish=config.sr_polish)
 
 
 def fit_one(request: dict[str, Any]) -> dict[str, Any]:

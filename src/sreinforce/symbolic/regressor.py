@@ -17,7 +17,7 @@ from sklearn.base import BaseEstimator, RegressorMixin
 
 from sreinforce.symbolic import _gplearn, _operon
 from sreinforce.symbolic.expression import Call, Const, Expression, Node, default_names
-from sreinforce.symbolic.functions import check_function_set
+from sreinforce.symbolic.functions import FUNCTIONS, check_function_set
 
 BACKENDS = ("operon", "gplearn")
 
@@ -55,6 +55,61 @@ def scores(expr: Expression, X: np.ndarray, y: np.ndarray) -> dict[str, Any]:
     var = float(np.var(y))
     r2 = 1.0 - mse / var if var > 0 else (1.0 if mse == 0 else float("-inf"))
     return {"complexity": expr.complexity, "mse": mse, "r2": r2}
+
+
+def _constants(node: Node) -> list[float]:
+    if isinstance(node, Const):
+        return [node.value]
+    if isinstance(node, Call):
+        return [v for a in node.args for v in _constants(a)]
+    return []
+
+
+def _param_source(node: Node, counter: list[int]) -> str:
+    """Numpy source of ``node`` with its constants read from a vector ``c``, in pre-order."""
+    if isinstance(node, Const):
+        counter[0] += 1
+        return f"c[{counter[0] - 1}]"
+    if isinstance(node, Call):
+        return f"_{node.op}({', '.join(_param_source(a, counter) for a in node.args)})"
+    return f"X[:, {node.index}]"
+
+
+def _with_constants(node: Node, values: list[float]) -> Node:
+    """``node`` with its constants replaced, in pre-order, by ``values`` (consumed)."""
+    if isinstance(node, Const):
+        return Const(float(values.pop(0)))
+    if isinstance(node, Call):
+        return Call(node.op, tuple(_with_constants(a, values) for a in node.args))
+    return node
+
+
+def polish_constants(expr: Expression, X: np.ndarray, y: np.ndarray,
+                     max_nfev: int = 20) -> Expression:
+    """Refit the constants of ``expr`` by least squares (scipy, trust-region reflective),
+    keeping its structure; returns ``expr`` itself if that does not lower the MSE."""
+    from scipy.optimize import least_squares
+
+    x0 = np.array(_constants(expr.root), dtype=np.float64)
+    if x0.size == 0:
+        return expr
+    namespace: dict[str, Any] = {f"_{name}": p.impl for name, p in FUNCTIONS.items()}
+    exec(f"def f(c, X):\n    return {_param_source(expr.root, [0])}\n", namespace)  # noqa: S102
+    f = namespace["f"]
+
+    def residual(c: np.ndarray) -> np.ndarray:
+        with np.errstate(all="ignore"):
+            r = np.broadcast_to(f(c, X), y.shape) - y
+        return np.where(np.isfinite(r), r, 1e6)
+
+    try:
+        sol = least_squares(residual, x0, method="trf", max_nfev=max_nfev)
+    except (ValueError, FloatingPointError):
+        return expr
+    if not np.all(np.isfinite(sol.x)):
+        return expr
+    out = Expression(_with_constants(expr.root, list(sol.x)), expr.variable_names)
+    return out if scores(out, X, y)["mse"] < scores(expr, X, y)["mse"] else expr
 
 
 def pareto_front(
@@ -116,6 +171,7 @@ class SymbolicRegressor(RegressorMixin, BaseEstimator):
         function_set: tuple[str, ...] = ("add", "sub", "mul", "div", "inv", "cos"),
         max_length: int = 30,
         optimizer_iterations: int = 0,
+        polish: bool = False,
         random_state: int | None = 0,
         variable_names: list[str] | None = None,
         warm_start_programs: list[dict[str, Any]] | None = None,
@@ -132,6 +188,7 @@ class SymbolicRegressor(RegressorMixin, BaseEstimator):
         self.function_set = function_set
         self.max_length = max_length
         self.optimizer_iterations = optimizer_iterations
+        self.polish = polish
         self.random_state = random_state
         self.variable_names = variable_names
         self.warm_start_programs = warm_start_programs
@@ -232,6 +289,9 @@ class SymbolicRegressor(RegressorMixin, BaseEstimator):
         pool = {e.to_json()["infix"] + repr(e.root): e for e in [best, *raw, *warm]}
         entries = [(e, scores(e, X, y)) for e in pool.values()]
         front = pareto_front(entries)
+        if self.polish:
+            polished = [polish_constants(e, X, y) for e, _ in front]
+            front = pareto_front(entries + [(e, scores(e, X, y)) for e in polished])
         if self.backend == "operon" or warm:
             chosen = min(
                 front,
