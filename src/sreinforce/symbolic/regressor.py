@@ -85,7 +85,7 @@ def _with_constants(node: Node, values: list[float]) -> Node:
 
 
 def polish_constants(expr: Expression, X: np.ndarray, y: np.ndarray,
-                     max_nfev: int = 20) -> Expression:
+                     max_nfev: int = 10) -> Expression:
     """Refit the constants of ``expr`` by least squares (scipy, trust-region reflective),
     keeping its structure; returns ``expr`` itself if that does not lower the MSE."""
     from scipy.optimize import least_squares
@@ -97,13 +97,22 @@ def polish_constants(expr: Expression, X: np.ndarray, y: np.ndarray,
     exec(f"def f(c, X):\n    return {_param_source(expr.root, [0])}\n", namespace)  # noqa: S102
     f = namespace["f"]
 
-    def residual(c: np.ndarray) -> np.ndarray:
+    def residuals(C: np.ndarray) -> np.ndarray:
+        """Residuals for a batch of constant vectors C (k, n) in one call: (k, rows)."""
         with np.errstate(all="ignore"):
-            r = np.broadcast_to(f(c, X), y.shape) - y
+            r = np.broadcast_to(f([C[:, i:i + 1] for i in range(C.shape[1])], X),
+                                (C.shape[0], len(y))) - y
         return np.where(np.isfinite(r), r, 1e6)
 
+    def jac(c: np.ndarray) -> np.ndarray:
+        """Forward differences, all constants perturbed in one batched evaluation."""
+        h = np.sqrt(np.finfo(float).eps) * np.maximum(1.0, np.abs(c))
+        R = residuals(np.vstack([c, c + np.diag(h)]))
+        return ((R[1:] - R[0]) / h[:, None]).T
+
     try:
-        sol = least_squares(residual, x0, method="trf", max_nfev=max_nfev)
+        sol = least_squares(lambda c: residuals(c[None, :])[0], x0, jac=jac, method="trf",
+                            max_nfev=max_nfev)
     except (ValueError, FloatingPointError):
         return expr
     if not np.all(np.isfinite(sol.x)):
