@@ -2,6 +2,7 @@ import json
 
 import numpy as np
 import torch
+from helpers import RandomPolicy
 
 from sreinforce.algorithms.losses import returns_to_go
 from sreinforce.algorithms.reinforce import Reinforce
@@ -72,19 +73,12 @@ def test_continuous_actions_are_clipped_for_env_not_for_gradient():
 
 def test_reinforce_improves_cartpole_over_random():
     agent = Reinforce.from_preset("cartpole", seed=0, lr=3e-3)
-    random_return = evaluate(agent.env, _Random(), 20, greedy=False)["mean"]
+    random_return = evaluate(agent.env, RandomPolicy(), 20, greedy=False)["mean"]
     agent.learn(300, progress=False)
     trained = float(np.mean(agent.returns[-50:]))
     assert random_return < 30
     assert trained > 2.5 * random_return
 
-
-class _Random:
-    def sample(self, obs, rng):
-        return int(rng.integers(2)), np.log(0.5)
-
-    def greedy(self, obs):
-        return 0
 
 
 def test_learn_never_appends_to_another_run(tmp_path):

@@ -4,6 +4,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+from helpers import RandomPolicy
 
 from sreinforce.algorithms.losses import is_weights
 from sreinforce.algorithms.rollout import evaluate
@@ -38,7 +39,7 @@ def test_short_run_follows_schedule_and_formula_beats_random(tmp_path):
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["is_episodes"] == 11 and summary["sr_fits"] == 21
     assert set(summary["expressions"]) == {"pi(a0)"}
-    random = evaluate(agent.env, _Random(), 20, greedy=False)["mean"]
+    random = evaluate(agent.env, RandomPolicy(), 20, greedy=False)["mean"]
     greedy = evaluate(agent.env, agent.symbolic_policy, 20, greedy=True)["mean"]
     assert greedy >= 3 * random, (greedy, random, agent.symbolic_policy)
     loaded = SReinforce.load(tmp_path / "run")
@@ -90,13 +91,6 @@ def test_gaussian_ratio_is_finite_and_clipped_in_log_space():
     a, lp = pol.sample(np.zeros(2), np.random.default_rng(0))
     assert lp > 2 * np.log(1 / (0.01 * np.sqrt(2 * np.pi))) - 10  # product of two narrow densities
 
-
-class _Random:
-    def sample(self, obs, rng):
-        return int(rng.integers(2)), np.log(0.5)
-
-    def greedy(self, obs):
-        return 0
 
 
 def test_continuous_s_reinforce_fits_four_outputs_and_reloads(tmp_path):
