@@ -1,6 +1,7 @@
 import json
 
 import numpy as np
+import pytest
 import torch
 from helpers import RandomPolicy
 
@@ -94,3 +95,22 @@ def test_learn_never_appends_to_another_run(tmp_path):
         agent.learn(5, out=tmp_path / "other", progress=False)
     assert (tmp_path / "other" / "metrics.csv").read_bytes() == before
     assert other.episode == 5
+
+
+def test_anneal_lr_schedule_is_linear_to_zero():
+    from sreinforce.algorithms.base import learning_rate
+    from sreinforce.config import Config
+
+    c = Config(lr=1e-3, episodes=2000, anneal_lr=True)
+    lrs = [learning_rate(c, e) for e in (1, 2, 1001, 2000)]
+    assert lrs == pytest.approx([1e-3, 1e-3 * 1999 / 2000, 5e-4, 1e-3 / 2000], rel=1e-12)
+    assert learning_rate(c.replace(anneal_lr=False), 2000) == 1e-3
+    agent = Reinforce("CartPole-v0", seed=0, lr=1e-3, episodes=10, anneal_lr=True)
+    agent.learn(progress=False)
+    assert agent.optimizer.param_groups[0]["lr"] == pytest.approx(1e-4, rel=1e-12)
+    constant = Reinforce("CartPole-v0", seed=0, lr=1e-3, episodes=10).learn(progress=False)
+    assert constant.optimizer.param_groups[0]["lr"] == 1e-3
+    # the update of episode 1 uses the full lr, so the first step is the same; later ones differ
+    assert agent.returns[:2] == constant.returns[:2]
+    assert agent.net.state_dict()["head.weight"].ne(
+        constant.net.state_dict()["head.weight"]).any()

@@ -35,6 +35,9 @@ class Config:
     episodes: int = _help("number of training episodes (E_max)", default=2000)
     gamma: float = _help("discount factor (not in the paper)", default=0.99)
     lr: float = _help("Adam learning rate", default=3e-4)
+    anneal_lr: bool = _help("decay the learning rate linearly from lr to 0 over the episodes "
+                            "budget, lr_E = lr * (1 - (E-1)/episodes) (not in the paper; "
+                            "CleanRL's anneal_lr)", default=False)
     hidden: tuple = _help("hidden layer sizes, e.g. 128,128", default=(128,))
     activation: str = _help("hidden activation: tanh, relu or elu", default="tanh")
     gaussian_head: str = _help(

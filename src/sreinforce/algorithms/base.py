@@ -108,6 +108,9 @@ class Agent:
         loss, stats = self._loss(traj, torch.from_numpy(g).float(), sampler)
         self.optimizer.zero_grad()
         loss.backward()
+        if c.anneal_lr:
+            for group in self.optimizer.param_groups:
+                group["lr"] = learning_rate(c, episode)
         self.optimizer.step()
         t2 = time.perf_counter()
         self._after_update(episode, traj)
@@ -348,6 +351,13 @@ class Agent:
 
     def _load_extra(self, run_dir: Path) -> None:
         return None
+
+
+def learning_rate(config: Config, episode: int) -> float:
+    """The Adam learning rate used by the update of episode ``episode`` (1-based)."""
+    if not config.anneal_lr:
+        return config.lr
+    return config.lr * max(0.0, 1.0 - (episode - 1) / config.episodes)
 
 
 def _tensorboard(out_dir: Path) -> Any:
