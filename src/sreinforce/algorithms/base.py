@@ -21,6 +21,7 @@ import torch
 
 from sreinforce import __version__
 from sreinforce.algorithms.losses import mc_loss, normalize, returns_to_go
+from sreinforce.algorithms.optim import FlatAdam
 from sreinforce.algorithms.rollout import Trajectory, episode_rng, episode_seed, evaluate, rollout
 from sreinforce.config import Config, from_preset
 from sreinforce.envs import make_env, space_info
@@ -58,7 +59,7 @@ class Agent:
         self.net = PolicyNet(self.space["obs_dim"], tuple(self.config.hidden),
                              self.config.activation, self.space["discrete"], n_out,
                              self.config.gaussian_head)
-        self.optimizer = torch.optim.Adam(self.net.parameters(), lr=self.config.lr)
+        self.optimizer = FlatAdam(self.net.parameters(), lr=self.config.lr)
         self.episode = 0
         self.returns: list[float] = []
         self.wall_seconds = 0.0
@@ -256,7 +257,7 @@ class Agent:
     # --- persistence ----------------------------------------------------------------------
     def state(self) -> dict[str, Any]:
         """Everything the next episode depends on (episode randomness derives from the seed)."""
-        return {"net": self.net.state_dict(), "optimizer": self.optimizer.state_dict(),
+        return {"net": _weights(self.net), "optimizer": self.optimizer.state_dict(),
                 "episode": self.episode,
                 "returns": torch.tensor(self.returns, dtype=torch.float64),
                 "wall_seconds": self.wall_seconds, "extra": self._extra_state()}
@@ -293,7 +294,7 @@ class Agent:
         out_dir.mkdir(parents=True, exist_ok=True)
         write_json(out_dir / "config.json", self.config_record())
         tmp = out_dir / ".model.pt.tmp"
-        torch.save(self.net.state_dict(), tmp)
+        torch.save(_weights(self.net), tmp)
         tmp.replace(out_dir / "model.pt")
         self.checkpoint(out_dir, logs)
 
@@ -351,6 +352,11 @@ class Agent:
 
     def _load_extra(self, run_dir: Path) -> None:
         return None
+
+
+def _weights(net: torch.nn.Module) -> dict[str, torch.Tensor]:
+    """The state_dict as standalone tensors (the parameters are views of FlatAdam's buffer)."""
+    return {k: v.clone() for k, v in net.state_dict().items()}
 
 
 def learning_rate(config: Config, episode: int) -> float:

@@ -15,11 +15,13 @@ from typing import Any
 import numpy as np
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 from sreinforce.policies.sampling import sample_categorical, sample_gaussian
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 _TORCH_ACT = {"tanh": nn.Tanh, "relu": nn.ReLU, "elu": nn.ELU}
+_TORCH_FN = {"tanh": torch.tanh, "relu": torch.relu, "elu": F.elu}
 
 
 def _np_act(name: str):
@@ -57,16 +59,25 @@ class PolicyNet(nn.Module):
             if gaussian_head == "separate":
                 self.std_trunk = _mlp(sizes, activation)
             self.std_head = nn.Linear(hidden[-1], n_out)
+        self._trunk_linears = _linears(self.trunk)  # plain lists: not registered twice
+        self._std_linears = _linears(self.std_trunk)
+
+    def _run(self, linears: list[nn.Linear], x: torch.Tensor) -> torch.Tensor:
+        # the modules' own kernels, called without nn.Module.__call__'s per-module overhead
+        act = _TORCH_FN[self.activation]
+        for m in linears:
+            x = act(F.linear(x, m.weight, m.bias))
+        return x
 
     def forward(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
         """Logits (discrete) or (mean, log_std) (continuous)."""
-        h = self.trunk(obs)
-        out = self.head(h)
+        h = self._run(self._trunk_linears, obs)
+        out = F.linear(h, self.head.weight, self.head.bias)
         if self.discrete:
             return out, None
-        h_std = h if self.std_trunk is None else self.std_trunk(obs)
-        log_std = self.std_head(h_std).clamp(LOG_STD_MIN, LOG_STD_MAX)
-        return out, log_std
+        h_std = h if self.std_trunk is None else self._run(self._std_linears, obs)
+        log_std = F.linear(h_std, self.std_head.weight, self.std_head.bias)
+        return out, log_std.clamp(LOG_STD_MIN, LOG_STD_MAX)
 
     def log_prob(self, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
         """log pi_theta(a_t|s_t) for a batch, shape (T,)."""
@@ -84,11 +95,12 @@ class PolicyNet(nn.Module):
         return NumpyPolicy(self)
 
 
-def _layers(seq: nn.Module | None) -> list[tuple[np.ndarray, np.ndarray]]:
-    if seq is None:
-        return []
-    return [(m.weight.detach().numpy().copy(), m.bias.detach().numpy().copy())
-            for m in seq.modules() if isinstance(m, nn.Linear)]
+def _layers(modules: list[nn.Linear]) -> list[tuple[np.ndarray, np.ndarray]]:
+    return [(m.weight.detach().numpy().copy(), m.bias.detach().numpy().copy()) for m in modules]
+
+
+def _linears(seq: nn.Module | None) -> list[nn.Linear]:
+    return [] if seq is None else [m for m in seq.modules() if isinstance(m, nn.Linear)]
 
 
 class NumpyPolicy:
@@ -97,10 +109,10 @@ class NumpyPolicy:
     def __init__(self, net: PolicyNet) -> None:
         self.discrete = net.discrete
         self._act = _np_act(net.activation)
-        self.trunk = _layers(net.trunk)
-        (self.head,) = _layers(nn.Sequential(net.head))
-        self.std_trunk = _layers(net.std_trunk)
-        self.std_head = _layers(nn.Sequential(net.std_head))[0] if net.std_head else None
+        self.trunk = _layers(net._trunk_linears)
+        (self.head,) = _layers([net.head])
+        self.std_trunk = _layers(net._std_linears)
+        self.std_head = _layers([net.std_head])[0] if net.std_head else None
 
     def _run(self, layers, x: np.ndarray) -> np.ndarray:
         for w, b in layers:
@@ -114,7 +126,7 @@ class NumpyPolicy:
         w, b = self.head
         out = w @ h + b
         if self.discrete:
-            e = np.exp(out - out.max())
+            e = np.exp(out - max(out.tolist()))  # max() of floats: the same value, no ufunc call
             return e / e.sum(), None
         h_std = h if not self.std_trunk else self._run(self.std_trunk, x)
         w, b = self.std_head
