@@ -9,7 +9,7 @@ from sreinforce.cli import main
 from sreinforce.config import from_preset
 from sreinforce.envs import make_env
 from sreinforce.errors import UserError
-from sreinforce.experiments.plan import parse_override, plan
+from sreinforce.experiments.plan import parse_override, parse_seeds, plan
 from sreinforce.experiments.report import (
     aggregate,
     best_symbolic,
@@ -141,12 +141,19 @@ def test_plan_layout_variants_and_overrides(tmp_path):
     assert jobs[-1].config["use_is"] is False and jobs[-1].config["algo"] == "s-reinforce"
     assert all(j.config["normalize_returns"] is True for j in jobs)
     assert parse_override("hidden=32,32") == ("hidden", (32, 32))
+    assert parse_seeds("3") == [0, 1, 2] and parse_seeds("5-9") == [5, 6, 7, 8, 9]
+    assert parse_seeds("0,3,7") == [0, 3, 7]
+    held_out = plan(["demo"], [5, 6], ["reinforce"], [], {}, tmp_path)
+    assert [(j.seed, j.out[-5:]) for j in held_out] == [(5, "seed5"), (6, "seed6")]
+    assert [j.config["seed"] for j in held_out] == [5, 6]
     assert parse_override("lr=0.01") == ("lr", 0.01)
 
 
 @pytest.mark.parametrize("argv, needle", [
     (["--preset", "cartpol"], "unknown preset 'cartpol'"),
     (["--preset", "demo", "--seeds", "0"], "--seeds must be >= 1"),
+    (["--preset", "demo", "--seeds", "3-x"], "--seeds: give N, A-B or a list"),
+    (["--preset", "demo", "--seeds", "1,1"], "need distinct seeds"),
     (["--preset", "demo", "--algos", "ppo"], "unknown algo 'ppo'"),
     (["--preset", "demo", "--set", "nosuch=1"], "--set wants key=value"),
     (["--preset", "demo", "--set", "lr=abc"], "cannot read 'abc'"),

@@ -114,6 +114,9 @@ def add_commands(sub) -> None:
     p.add_argument("--lr", type=float, default=None, help="Adam learning rate")
     p.add_argument("--baseline", choices=("none", "mean"), default=None,
                    help="none: ReLeaSE's weights R*gamma^t; mean: subtract the batch mean reward")
+    p.add_argument("--kl-coef", type=float, default=None,
+                   help="weight of a per-token KL penalty to the pretrained generator "
+                        "(not in ReLeaSE; default 0 = off)")
     p.add_argument("--sr-generations", type=int, default=None)
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=_guarded(cmd_train))

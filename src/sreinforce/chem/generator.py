@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
@@ -88,12 +89,13 @@ class StackGRU(nn.Module):
             out.append(logits)
         return torch.stack(out, dim=1)
 
-    def token_logp(self, ids: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-        """log pi(a_t | prefix) of each target token, (B, T-1), zero where padded."""
+    def token_logp(self, ids: torch.Tensor, mask: torch.Tensor, full: bool = False) -> Any:
+        """log pi(a_t | prefix) of each target token, (B, T-1), zero where padded; with
+        ``full`` also the log-probabilities of every token at every position, (B, T-1, V)."""
         logp = F.log_softmax(self(ids), dim=-1)
         target = ids[:, 1:]
-        chosen = logp.gather(-1, target.unsqueeze(-1)).squeeze(-1)
-        return chosen * mask[:, 1:]
+        chosen = logp.gather(-1, target.unsqueeze(-1)).squeeze(-1) * mask[:, 1:]
+        return (chosen, logp) if full else chosen
 
     def nll(self, ids: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
         """Mean negative log-likelihood per (unpadded) predicted token."""

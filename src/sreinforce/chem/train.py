@@ -10,7 +10,9 @@ with ``it % sr_every == 0`` from the latest formulas, with the IS loss.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -34,7 +36,7 @@ RewardFn = Callable[[list[str]], np.ndarray]
 ITERATION_COLUMNS = ("iteration", "policy_reward", "monitor_reward", "monitor_valid",
                      "monitor_in_range", "monitor_unique", "monitor_logp_mean", "capped",
                      "is_steps", "is_ratio_mean", "is_ratio_max", "is_ess", "is_clip_frac",
-                     "is_valid", "seconds", "sr_wait_seconds")
+                     "is_valid", "seconds", "sr_wait_seconds", "kl_prior")
 
 
 @dataclass
@@ -57,6 +59,11 @@ class ReleaseConfig:
     """Discount: token t of a molecule with reward R gets weight R * gamma^t (ReLeaSE's code)."""
     baseline: str = "none"
     """'none' (ReLeaSE's code) or 'mean': R - mean R of the step's batch (variance reduction)."""
+    kl_coef: float = 0.0
+    """Weight of a penalty beta * (1/B) sum_b sum_t KL(pi_theta(.|prefix) || pi_prior(.|prefix))
+    over the step's sampled prefixes, pi_prior = the pretrained generator, frozen (not in
+    ReLeaSE or the paper; 0 = off). It keeps the fine-tuned generator's size and diversity
+    near the prior's while the reward moves it."""
     lr: float = 3e-5
     """Adam learning rate of the fine-tuning (ReLeaSE: Adadelta 0.001)."""
     grad_clip: float = 3.0
@@ -110,6 +117,10 @@ class ReleaseConfig:
             raise UserError(f"baseline must be none or mean, got '{self.baseline}'")
         if not 0 < self.gamma <= 1:
             raise UserError(f"gamma must be in (0, 1], got {self.gamma}")
+        if not (self.kl_coef >= 0 and math.isfinite(self.kl_coef)):
+            raise UserError(f"kl_coef must be >= 0, got {self.kl_coef}")
+        if not (self.lr > 0 and math.isfinite(self.lr)):
+            raise UserError(f"lr must be > 0, got {self.lr}")
         return self
 
     def sr_params(self) -> dict[str, Any]:
@@ -180,12 +191,23 @@ def discounted_weights(rewards: np.ndarray, mask: np.ndarray, gamma: float) -> n
     return rewards[:, None] * gamma ** t[None, :] * mask
 
 
+def prior_kl(full_logp: torch.Tensor, prior: StackGRU, ids: torch.Tensor,
+             tmask: torch.Tensor) -> torch.Tensor:
+    """sum over the batch's predicted positions of KL(pi_theta || pi_prior), shape ()."""
+    with torch.no_grad():
+        prior_logp = F.log_softmax(prior(ids), dim=-1)
+    kl = (full_logp.exp() * (full_logp - prior_logp)).sum(-1)
+    return (kl * tmask).sum()
+
+
 def policy_step(model: StackGRU, opt: torch.optim.Optimizer, batch: dict[str, Any],
-                config: ReleaseConfig, use_is: bool) -> dict[str, float]:
-    """One policy-gradient step: L = -(1/B) sum_b sum_t w_bt log pi_theta (or its IS form)."""
+                config: ReleaseConfig, use_is: bool, prior: StackGRU | None = None
+                ) -> dict[str, float]:
+    """One policy-gradient step: L = -(1/B) sum_b sum_t w_bt log pi_theta (or its IS form),
+    plus ``kl_coef`` times the batch's KL to ``prior`` when one is given."""
     ids, mask = pad_ids(batch["seqs"])
     ids_t, mask_t = torch.from_numpy(ids), torch.from_numpy(mask)
-    logp = model.token_logp(ids_t, mask_t)
+    logp, full_logp = model.token_logp(ids_t, mask_t, full=True)
     tmask = mask[:, 1:]
     rewards = batch["rewards"]
     if config.baseline == "mean":
@@ -200,6 +222,10 @@ def policy_step(model: StackGRU, opt: torch.optim.Optimizer, batch: dict[str, An
         loss = loss / B
     else:
         loss = -(logp * w).sum() / B
+    if prior is not None and config.kl_coef > 0:
+        kl = prior_kl(full_logp, prior, ids_t, torch.from_numpy(tmask)) / B
+        loss = loss + config.kl_coef * kl
+        stats["kl_prior"] = float(kl.detach())
     opt.zero_grad()
     loss.backward()
     torch.nn.utils.clip_grad_norm_(model.parameters(), config.grad_clip)
@@ -240,6 +266,10 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
     gen = torch.Generator().manual_seed(config.seed)
     np_rng = np.random.default_rng(config.seed)
     opt = generator_lr_opt(model, config)
+    prior = None
+    if config.kl_coef > 0:
+        prior = copy.deepcopy(model).eval()
+        prior.requires_grad_(False)
     s_release = config.algo == "s-release"
     fitter = Fitter(sync=config.sr_sync) if s_release else None
     fit_data: dict[int, dict[str, Any]] = {}
@@ -256,7 +286,7 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
                 formulas, fit_info = _collect(fitter, it - config.sr_every, fit_data)
                 fits.append(fit_info)
                 sr_wait = time.time() - w0
-            policy_rewards, capped, is_stats = [], 0, {}
+            policy_rewards, capped, is_stats, kls = [], 0, {}, []
             for j in range(1, config.n_policy + 1):
                 use_is = (s_release and j == 1 and it >= config.is_start
                           and it % config.sr_every == 0 and formulas is not None)
@@ -266,9 +296,11 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
                 else:
                     sampler = lambda n: nn_sample(model, n, gen)  # noqa: E731
                 batch = replay_batch(sampler, reward_fn, config.n_policy_replay, config.max_tries)
-                stats = policy_step(model, opt, batch, config, use_is)
+                stats = policy_step(model, opt, batch, config, use_is, prior)
                 policy_rewards.append(float(batch["rewards"].mean()))
                 capped += batch["capped"]
+                if "kl_prior" in stats:
+                    kls.append(stats["kl_prior"])
                 if use_is:
                     is_stats = {k: stats[k] for k in stats if k.startswith("is_")}
                     is_stats["is_valid"] = float(np.mean(batch["rewards"] != 0))
@@ -280,7 +312,7 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
                         fit_data[it] = info
             row = {"iteration": it, "policy_reward": float(np.mean(policy_rewards)),
                    "capped": capped, "is_steps": int(bool(is_stats)), **is_stats,
-                   "sr_wait_seconds": sr_wait}
+                   "sr_wait_seconds": sr_wait, "kl_prior": float(np.mean(kls)) if kls else None}
             if monitor is not None:
                 row.update(monitor(model, it))
             row["seconds"] = time.time() - t0

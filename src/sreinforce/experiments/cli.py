@@ -14,14 +14,14 @@ def _csv(text: str) -> list[str]:
 
 
 def cmd_experiment(args: argparse.Namespace) -> int:
-    from sreinforce.experiments.plan import parse_override
+    from sreinforce.experiments.plan import parse_override, parse_seeds
     from sreinforce.experiments.report import build_report
     from sreinforce.experiments.run import run_experiment
 
     if args.workers is not None and args.workers < 1:
         raise UserError(f"--workers must be >= 1, got {args.workers}")
     overrides = dict(parse_override(text) for text in args.set)
-    run_experiment(Path(args.out), presets=args.preset, seeds=args.seeds,
+    run_experiment(Path(args.out), presets=args.preset, seeds=parse_seeds(args.seeds),
                    algos=_csv(args.algos), variants=args.variant, overrides=overrides,
                    executor=args.executor, workers=args.workers,
                    command=["sreinforce", *sys.argv[1:]], progress=not args.quiet)
@@ -50,7 +50,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("experiment", help="many runs (presets x algos x seeds) and their report")
     p.add_argument("--preset", action="append", required=True,
                    help="a preset to run; repeat for several")
-    p.add_argument("--seeds", type=int, default=5, help="seeds 0..N-1 (default 5)")
+    p.add_argument("--seeds", default="5",
+                   help="N for seeds 0..N-1 (default 5), A-B for A..B, or a list like 0,3,7")
     p.add_argument("--algos", default="reinforce,s-reinforce",
                    help="comma-separated algos (default reinforce,s-reinforce)")
     p.add_argument("--variant", action="append", default=[], choices=sorted(VARIANTS),

@@ -71,16 +71,38 @@ def parse_override(text: str) -> tuple[str, Any]:
             from None
 
 
-def plan(presets: list[str], seeds: int, algos: list[str], variants: list[str],
+def parse_seeds(text: str) -> list[int]:
+    """``--seeds``: N (seeds 0..N-1), A-B (A..B inclusive) or a list such as 0,3,7."""
+    try:
+        if "," in text:
+            seeds = [int(part) for part in text.split(",")]
+        elif "-" in text.strip()[1:]:
+            lo, hi = text.split("-", 1)
+            seeds = list(range(int(lo), int(hi) + 1))
+        else:
+            seeds = int(text)
+    except ValueError:
+        raise UserError(f"--seeds: give N, A-B or a list like 0,3,7, got '{text}'") from None
+    if isinstance(seeds, int):
+        if seeds < 1:
+            raise UserError(f"--seeds must be >= 1, got {seeds}")
+        seeds = list(range(seeds))
+    if not seeds or min(seeds) < 0 or len(set(seeds)) != len(seeds):
+        raise UserError(f"--seeds: need distinct seeds >= 0, got '{text}'")
+    return seeds
+
+
+def plan(presets: list[str], seeds: int | list[int], algos: list[str], variants: list[str],
          overrides: dict[str, Any], out: Path) -> list[Job]:
-    """Every job of the experiment, in a fixed order (preset, algo, seed)."""
+    """Every job of the experiment, in a fixed order (preset, algo, seed). ``seeds``: a count
+    (seeds 0..N-1) or the seeds themselves."""
     if not presets:
         raise UserError("give at least one --preset")
     for name in presets:
         if name not in PRESETS:
             raise UserError(f"unknown preset '{name}' (choose from {', '.join(PRESETS)})")
-    if seeds < 1:
-        raise UserError(f"--seeds must be >= 1, got {seeds}")
+    if isinstance(seeds, int):
+        seeds = parse_seeds(str(seeds))
     for algo in algos:
         if algo not in ALGOS:
             raise UserError(f"unknown algo '{algo}' (choose from {', '.join(ALGOS)})")
@@ -93,7 +115,7 @@ def plan(presets: list[str], seeds: int, algos: list[str], variants: list[str],
     jobs = []
     for preset in dict.fromkeys(presets):
         for label, algo, changes in series:
-            for seed in range(seeds):
+            for seed in seeds:
                 config = from_preset(preset, **overrides, **changes, algo=algo,
                                      seed=seed).validate()
                 run_dir = out / preset / label / f"seed{seed}"

@@ -36,7 +36,7 @@ def machine() -> dict[str, Any]:
             "python": platform.python_version(), "host": platform.node()}
 
 
-def run_experiment(out: Path, presets: list[str], seeds: int, algos: list[str],
+def run_experiment(out: Path, presets: list[str], seeds: int | list[int], algos: list[str],
                    variants: list[str] = (), overrides: dict[str, Any] | None = None,
                    executor: str = "local", workers: int | None = None,
                    command: list[str] | None = None, progress: bool = True) -> dict[str, Any]:
