@@ -120,3 +120,36 @@ def test_train_end_to_end_with_shipped_weights(tmp_path):
     saved = read_json(tmp_path / "run" / "summary.json")
     assert saved["after"]["n"] == 24 and 0 <= saved["after"]["validity"] <= 1
     assert len(summary["formulas_first_three"]) == 3 and "symbolic_policy_alone" in summary
+
+
+def test_kl_penalty_is_zero_at_the_prior_and_pulls_back_to_it():
+    import copy
+
+    from sreinforce.chem.train import policy_step, prior_kl
+    from sreinforce.chem.vocab import pad_ids
+
+    torch.manual_seed(0)
+    prior = StackGRU(TINY)
+    model = copy.deepcopy(prior)
+    seqs = [np.array([0, INDEX["C"], INDEX["C"], 1]), np.array([0, INDEX["O"], 1])]
+    ids, mask = pad_ids(seqs)
+    ids_t, mask_t = torch.from_numpy(ids), torch.from_numpy(mask)
+
+    def kl(m):
+        with torch.no_grad():
+            return float(prior_kl(m.token_logp(ids_t, mask_t, full=True)[1], prior, ids_t,
+                                  mask_t[:, 1:]))
+
+    assert kl(model) == pytest.approx(0.0, abs=1e-6)
+    with torch.no_grad():
+        for p in model.parameters():
+            p.add_(0.3 * torch.randn_like(p))
+    start = kl(model)
+    assert start > 0.01
+    # zero rewards: the step's only gradient is the KL's, and it moves the model back
+    batch = {"seqs": seqs, "rewards": np.zeros(2), "behavior_logp": [None, None]}
+    config = ReleaseConfig(kl_coef=1.0, lr=1e-2)
+    opt = torch.optim.Adam(model.parameters(), lr=config.lr)
+    for _ in range(20):
+        stats = policy_step(model, opt, batch, config, use_is=False, prior=prior)
+    assert stats["kl_prior"] < start / 2 and kl(model) < start / 2
