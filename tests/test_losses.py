@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 import torch
 
-from sreinforce.algorithms.losses import is_loss, mc_loss, returns_to_go
+from sreinforce.algorithms.losses import is_loss, is_loss_grad, mc_loss, mc_loss_grad, returns_to_go
 
 
 def test_returns_to_go_hand_example():
@@ -54,3 +54,23 @@ def test_is_ratio_clipping_bounds_weight_and_counts_clipped():
     assert loss.item() == pytest.approx(-(10.0 + 1.0), rel=1e-6)
     assert stats["is_clip_frac"] == 0.5
     assert stats["is_ratio_max"] == pytest.approx(90.0, rel=1e-5)
+
+
+@pytest.mark.parametrize("clip", [0.0, 10.0, 1.5])
+def test_graph_free_losses_give_autograds_values_and_gradients_to_the_bit(clip):
+    gen = torch.Generator().manual_seed(3)
+    logp_value = torch.log(torch.rand(50, generator=gen) * 0.98 + 0.01)
+    behavior = torch.log(torch.rand(50, generator=gen) * 0.98 + 0.01)
+    g = torch.randn(50, generator=gen) * 20
+    leaf = logp_value.clone().requires_grad_()
+    ref_loss, ref_stats = is_loss(leaf, behavior, g, clip)
+    ref_loss.backward()
+    loss, dlogp, stats = is_loss_grad(logp_value, behavior, g, clip)
+    assert torch.equal(loss, ref_loss.detach()) and torch.equal(dlogp, leaf.grad)
+    assert stats == ref_stats
+    if clip == 1.5:
+        assert stats["is_clip_frac"] > 0  # the clipped branch is exercised
+    leaf.grad = None
+    mc_loss(leaf, g).backward()
+    loss, dlogp = mc_loss_grad(logp_value, g)
+    assert torch.equal(loss, mc_loss(logp_value, g)) and torch.equal(dlogp, leaf.grad)

@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 import torch
 
 from sreinforce.policies.nn import PolicyNet
@@ -53,3 +54,27 @@ def test_sample_categorical_frequencies():
     counts = np.bincount([sample_categorical(p, rng)[0] for _ in range(20000)], minlength=3)
     np.testing.assert_allclose(counts / 20000, p, atol=0.015)
     assert sample_categorical(np.array([0.0, 1.0]), rng) == (1, 0.0)
+
+
+@pytest.mark.parametrize("activation", ["tanh", "relu", "elu"])
+@pytest.mark.parametrize("hidden,n_actions", [((128,), 2), ((128, 128), 3), ((37, 5), 7)])
+def test_hand_written_backward_is_autograd_to_the_bit(activation, hidden, n_actions):
+    torch.manual_seed(0)
+    net = PolicyNet(6, hidden, activation, True, n_actions)
+    gen = torch.Generator().manual_seed(1)
+    for T in (1, 2, 29, 200):
+        obs = torch.randn(T, 6, generator=gen)
+        act = torch.randint(0, n_actions, (T,), generator=gen)
+        dlogp = torch.randn(T, generator=gen)
+        net.zero_grad()
+        ref = net.log_prob(obs, act)
+        ref.backward(dlogp)
+        expected = [p.grad.clone() for p in net.parameters()]
+        net.zero_grad()
+        logp, cache = net.log_prob_for_update(obs, act)
+        net.accumulate_grad(cache, dlogp)
+        assert torch.equal(logp, ref.detach()) and not logp.requires_grad
+        for e, p in zip(expected, net.parameters(), strict=True):
+            assert torch.equal(e, p.grad)
+        net.accumulate_grad(cache, dlogp)  # accumulates, as autograd does into a .grad
+        assert torch.equal(net.head.bias.grad, 2 * expected[-1])

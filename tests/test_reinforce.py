@@ -14,11 +14,14 @@ def test_batched_gradient_equals_step_by_step_autograd():
     agent = Reinforce("CartPole-v0", seed=3, lr=1e-3)
     traj = rollout(agent.env, agent.net.numpy_policy(), episode_seed(3, 1), episode_rng(3, 1))
     g = torch.from_numpy(returns_to_go(traj.rewards, 0.99)).float()
-    # batched, as the trainer does it
-    agent.net.zero_grad()
-    logp = agent.net.log_prob(torch.from_numpy(traj.obs), torch.from_numpy(traj.actions))
-    (-(logp * g).sum()).backward()
+    # batched, as the trainer does it: one no-graph forward, d loss / d logp, the net's backward
+    agent.optimizer.zero_grad()
+    logp, cache = agent.net.log_prob_for_update(torch.from_numpy(traj.obs),
+                                                torch.from_numpy(traj.actions))
+    _, dlogp, _ = agent._loss(traj, logp, g, "nn")
+    agent.net.accumulate_grad(cache, dlogp)
     batched = [p.grad.clone() for p in agent.net.parameters()]
+    assert max(float(b.abs().max()) for b in batched) > 1e-3
     # naive: one forward with autograd per step, as a per-step REINFORCE loop would
     agent.net.zero_grad()
     total = 0
@@ -29,7 +32,7 @@ def test_batched_gradient_equals_step_by_step_autograd():
     for b, p in zip(batched, agent.net.parameters(), strict=True):
         torch.testing.assert_close(b, p.grad, rtol=1e-4, atol=1e-4)
     # the rollout's stored log-probs are the torch policy's
-    np.testing.assert_allclose(traj.behavior_logp, logp.detach().numpy(), atol=1e-5)
+    np.testing.assert_allclose(traj.behavior_logp, logp.numpy(), atol=1e-5)
 
 
 def test_same_seed_same_bytes(tmp_path):

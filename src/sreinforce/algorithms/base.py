@@ -1,7 +1,8 @@
 """The training loop shared by REINFORCE and S-REINFORCE, and the SB3-shaped agent API.
 
-One loop, three hooks: ``_sampler(E)`` picks the policy that samples episode E, ``_loss``
-turns the trajectory into a loss, ``_after_update(E, traj)`` runs after the optimizer step.
+One loop, three hooks: ``_sampler(E)`` picks the policy that samples episode E, ``_loss(traj,
+logp, G)`` gives the loss and its gradient d loss / d logp (the network back-propagates it),
+``_after_update(E, traj)`` runs after the optimizer step.
 REINFORCE uses the defaults; S-REINFORCE (s_reinforce.py) overrides them with Algorithm 1.
 """
 
@@ -20,7 +21,7 @@ import numpy as np
 import torch
 
 from sreinforce import __version__
-from sreinforce.algorithms.losses import mc_loss, normalize, returns_to_go
+from sreinforce.algorithms.losses import mc_loss_grad, normalize, returns_to_go
 from sreinforce.algorithms.optim import FlatAdam
 from sreinforce.algorithms.rollout import Trajectory, episode_rng, episode_seed, evaluate, rollout
 from sreinforce.config import Config, from_preset
@@ -82,11 +83,11 @@ class Agent:
     def _sampler(self, episode: int) -> tuple[str, Any]:
         return "nn", self.net.numpy_policy()
 
-    def _loss(self, traj: Trajectory, g: torch.Tensor, sampler: str
-              ) -> tuple[torch.Tensor, dict[str, float]]:
-        obs = torch.from_numpy(traj.obs)
-        logp = self.net.log_prob(obs, torch.as_tensor(traj.actions, dtype=self._act_dtype()))
-        return mc_loss(logp, g), {}
+    def _loss(self, traj: Trajectory, logp: torch.Tensor, g: torch.Tensor, sampler: str
+              ) -> tuple[torch.Tensor, torch.Tensor, dict[str, float]]:
+        """(loss, d loss / d logp, statistics) for log pi_theta(a_t|s_t) = ``logp``."""
+        loss, dlogp = mc_loss_grad(logp, g)
+        return loss, dlogp, {}
 
     def _after_update(self, episode: int, traj: Trajectory) -> None:
         return None
@@ -106,9 +107,12 @@ class Agent:
         g = returns_to_go(traj.rewards, c.gamma)
         if c.normalize_returns:
             g = normalize(g)
-        loss, stats = self._loss(traj, torch.from_numpy(g).float(), sampler)
+        # one batched forward; the gradient flows from d loss / d logp back through the net
+        logp, cache = self.net.log_prob_for_update(
+            torch.from_numpy(traj.obs), torch.as_tensor(traj.actions, dtype=self._act_dtype()))
+        loss, dlogp, stats = self._loss(traj, logp, torch.from_numpy(g).float(), sampler)
         self.optimizer.zero_grad()
-        loss.backward()
+        self.net.accumulate_grad(cache, dlogp)
         if c.anneal_lr:
             for group in self.optimizer.param_groups:
                 group["lr"] = learning_rate(c, episode)
@@ -170,7 +174,7 @@ class Agent:
                         for key, value in result["row"].items():
                             if key not in ("episode", "sampler") and value is not None:
                                 tb.add_scalar(f"train/{key}", value, episode)
-                    bar.update(episode, float(np.mean(window)),
+                    bar.update(episode, sum(window) / len(window),
                                result["timing"]["steps_per_second"])
                     if sigint.stop:
                         self.checkpoint(out_dir, logs)

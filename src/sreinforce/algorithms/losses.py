@@ -26,6 +26,12 @@ def mc_loss(logp: torch.Tensor, g: torch.Tensor) -> torch.Tensor:
     return -(logp * g).sum()
 
 
+def mc_loss_grad(logp: torch.Tensor, g: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """L_mc and d L_mc / d log pi_theta(a_t|s_t) = -G_t, the values autograd gives for
+    :func:`mc_loss`, without building a graph (``logp`` has none)."""
+    return -(logp * g).sum(), -g
+
+
 def is_weights(logp: torch.Tensor, behavior_logp: torch.Tensor,
                clip: float) -> tuple[torch.Tensor, dict[str, float]]:
     """Per-step ratios pi_theta/pi_sym, computed in log space, optionally clipped.
@@ -51,3 +57,11 @@ def is_loss(logp: torch.Tensor, behavior_logp: torch.Tensor, g: torch.Tensor,
     """L_is = -sum_t (pi_theta(a_t|s_t) / pi_sym(a_t|s_t)) G_t; gradient through pi_theta only."""
     w, stats = is_weights(logp, behavior_logp, clip)
     return -(w * g).sum(), stats
+
+
+def is_loss_grad(logp: torch.Tensor, behavior_logp: torch.Tensor, g: torch.Tensor, clip: float
+                 ) -> tuple[torch.Tensor, torch.Tensor, dict[str, float]]:
+    """L_is, d L_is / d log pi_theta = -G_t * min(ratio, clip), and the IS statistics: what
+    autograd gives for :func:`is_loss`, bit for bit, without a graph."""
+    w, stats = is_weights(logp, behavior_logp, clip)  # no graph: w is the clipped ratio
+    return -(w * g).sum(), (-g) * w, stats

@@ -29,7 +29,7 @@ import torch
 
 from sreinforce.algorithms.base import Agent
 from sreinforce.algorithms.distill import Fitter, r2_score, regressor_params, sr_seed
-from sreinforce.algorithms.losses import is_loss
+from sreinforce.algorithms.losses import is_loss_grad
 from sreinforce.algorithms.rollout import Trajectory
 from sreinforce.policies.symbolic import SymbolicPolicy, output_names
 from sreinforce.runio import CsvLog, read_json, write_json
@@ -103,15 +103,13 @@ class SReinforce(Agent):
         return (c.use_is and c.is_start <= episode <= c.is_stop and episode % c.sr_every == 0
                 and self.symbolic_policy is not None)
 
-    def _loss(self, traj: Trajectory, g: torch.Tensor, sampler: str
-              ) -> tuple[torch.Tensor, dict[str, float]]:
+    def _loss(self, traj: Trajectory, logp: torch.Tensor, g: torch.Tensor, sampler: str
+              ) -> tuple[torch.Tensor, torch.Tensor, dict[str, float]]:
         if sampler != "sym":
-            return super()._loss(traj, g, sampler)
+            return super()._loss(traj, logp, g, sampler)
         self.n_is_episodes += 1
-        logp = self.net.log_prob(torch.from_numpy(traj.obs),
-                                 torch.as_tensor(traj.actions, dtype=self._act_dtype()))
-        return is_loss(logp, torch.from_numpy(traj.behavior_logp).float(), g,
-                       self.config.is_clip)
+        return is_loss_grad(logp, torch.from_numpy(traj.behavior_logp).float(), g,
+                            self.config.is_clip)
 
     def _after_update(self, episode: int, traj: Trajectory) -> None:
         c = self.config

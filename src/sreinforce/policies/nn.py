@@ -87,12 +87,72 @@ class PolicyNet(nn.Module):
         z = (actions - out) / log_std.exp()
         return (-0.5 * z.pow(2) - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
 
+    def log_prob_for_update(self, obs: torch.Tensor, actions: torch.Tensor
+                            ) -> tuple[torch.Tensor, Any]:
+        """log pi_theta(a_t|s_t) without a graph, and what :meth:`accumulate_grad` needs.
+
+        Categorical networks keep their activations and get their gradient from
+        :meth:`accumulate_grad`'s hand-written backward pass (the aten backward kernels autograd
+        itself calls, in its order, so the gradient is the same to the bit: tests/test_policies
+        .py); Gaussian ones keep the autograd graph.
+        """
+        if not self.discrete:
+            logp = self.log_prob(obs, actions)
+            return logp.detach(), logp
+        act = _TORCH_FN[self.activation]
+        with torch.no_grad():
+            pre, post, h = [], [obs], obs
+            for m in self._trunk_linears:
+                z = F.linear(h, m.weight, m.bias)
+                h = act(z)
+                pre.append(z)
+                post.append(h)
+            lsm = torch.log_softmax(F.linear(h, self.head.weight, self.head.bias), dim=-1)
+            index = actions.long().view(-1, 1)
+            logp = lsm.gather(1, index).squeeze(1)
+        return logp, (pre, post, lsm, index)
+
+    def accumulate_grad(self, cache: Any, dlogp: torch.Tensor) -> None:
+        """Add d loss / d theta to the parameters' ``.grad``, given d loss / d log pi (T,)."""
+        if isinstance(cache, torch.Tensor):
+            cache.backward(dlogp)
+            return
+        pre, post, lsm, index = cache
+        linears = [*self._trunk_linears, self.head]
+        with torch.no_grad():
+            grad = torch.zeros_like(lsm).scatter_add_(1, index, dlogp.view(-1, 1))
+            d = torch._log_softmax_backward_data(grad, lsm, -1, lsm.dtype)
+            for i in range(len(linears) - 1, -1, -1):
+                m = linears[i]
+                _accumulate(m.weight, d.t().mm(post[i]))
+                _accumulate(m.bias, d.sum(0))
+                if i:
+                    d = _act_backward(self.activation, d.mm(m.weight), pre[i - 1], post[i])
+
     def probs(self, obs: torch.Tensor) -> torch.Tensor:
         """Discrete action probabilities, shape (T, K)."""
         return torch.softmax(self(obs)[0], dim=-1)
 
     def numpy_policy(self) -> NumpyPolicy:
         return NumpyPolicy(self)
+
+
+def _accumulate(p: torch.Tensor, grad: torch.Tensor) -> None:
+    # what autograd's AccumulateGrad does: keep the tensor if there is no .grad, else add in place
+    if p.grad is None:
+        p.grad = grad
+    else:
+        p.grad.add_(grad)
+
+
+def _act_backward(name: str, grad: torch.Tensor, pre: torch.Tensor, post: torch.Tensor
+                  ) -> torch.Tensor:
+    """The backward kernel autograd uses for torch.tanh / torch.relu / F.elu."""
+    if name == "tanh":
+        return torch.ops.aten.tanh_backward(grad, post)
+    if name == "relu":
+        return torch.ops.aten.threshold_backward(grad, post, 0)
+    return torch.ops.aten.elu_backward(grad, 1.0, 1, 1, False, pre)
 
 
 def _layers(modules: list[nn.Linear]) -> list[tuple[np.ndarray, np.ndarray]]:
