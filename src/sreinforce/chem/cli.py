@@ -114,6 +114,9 @@ def add_commands(sub) -> None:
     p.add_argument("--lr", type=float, default=None, help="Adam learning rate")
     p.add_argument("--baseline", choices=("none", "mean"), default=None,
                    help="none: ReLeaSE's weights R*gamma^t; mean: subtract the batch mean reward")
+    p.add_argument("--max-tries", type=int, default=None,
+                   help="resampling rounds before a zero-reward molecule is kept (default 20; "
+                        "1 = no resampling, invalid molecules stay in the batch with reward 0)")
     p.add_argument("--kl-coef", type=float, default=None,
                    help="weight of a per-token KL penalty to the pretrained generator "
                         "(not in ReLeaSE; default 0 = off)")
