@@ -114,6 +114,9 @@ def add_commands(sub) -> None:
     p.add_argument("--lr", type=float, default=None, help="Adam learning rate")
     p.add_argument("--baseline", choices=("none", "mean"), default=None,
                    help="none: ReLeaSE's weights R*gamma^t; mean: subtract the batch mean reward")
+    p.add_argument("--reward-out", type=float, default=None,
+                   help="reward of a valid molecule outside the logP range (default 1, "
+                        "ReLeaSE's; 0 makes it resampled like an invalid one)")
     p.add_argument("--max-tries", type=int, default=None,
                    help="resampling rounds before a zero-reward molecule is kept (default 20; "
                         "1 = no resampling, invalid molecules stay in the batch with reward 0)")

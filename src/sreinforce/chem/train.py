@@ -404,8 +404,11 @@ def run(config: ReleaseConfig, out: Path, generator: str | None = None,
 
     def monitor(m: StackGRU, it: int) -> dict[str, float]:
         smiles = _sample_smiles(m, config.n_to_generate, eval_gen)
+        from sreinforce.chem.molecules import is_valid
+
         r = reward_fn(smiles)
-        valid = r != config.reward_invalid
+        # RDKit's verdict, not r != reward_invalid (a config may give valid molecules 0 too)
+        valid = np.array([bool(s) and in_alphabet(s) and is_valid(s) for s in smiles])
         logp = predictor.predict([s for s, v in zip(smiles, valid, strict=True) if v])
         inside = (logp > config.logp_low) & (logp < config.logp_high)
         distinct = {s for s, v in zip(smiles, valid, strict=True) if v}
