@@ -93,6 +93,13 @@ def test_cli_errors_are_one_line(capsys, tmp_path):
     assert main(["chem", "train", "--algo", "nope", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "invalid choice" in err
+    for flag, value, needle in (("--kl-coef", "-1", "kl_coef must be >= 0"),
+                                ("--lr", "0", "lr must be > 0"),
+                                ("--max-tries", "0", "max_tries must be >= 1")):
+        assert main(["chem", "train", flag, value, "--out", str(tmp_path / "x")]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and needle in err, err
+    assert not (tmp_path / "x").exists()
 
 
 def test_missing_rdkit_gives_install_hint(monkeypatch, capsys, tmp_path):
