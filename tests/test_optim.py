@@ -91,6 +91,12 @@ def test_flat_adam_follows_lr_changes_and_set_to_none_grads():
     ta.step()
     assert all(torch.equal(p, q) for p, q in zip(a.parameters(), b.parameters(), strict=True))
     assert not torch.equal(a.head.bias, _net(0, 4, (128,), True, 2).head.bias)
+    # a parameter left without a gradient counts as a zero gradient, not a crash
+    b.zero_grad()
+    before = [p.clone() for p in b.parameters()]
+    fb.step()
+    assert all(p.grad is not None for p in b.parameters())
+    assert not all(torch.equal(p, q) for p, q in zip(before, b.parameters(), strict=True))
 
 
 def _numpy_draw(p, rng):

@@ -81,6 +81,18 @@ def test_resume_extends_episodes_like_one_long_run(tmp_path):
     assert json.loads((short / "config.json").read_text())["config"]["episodes"] == 40
 
 
+def test_annealed_run_cannot_be_extended_but_resumes(tmp_path, capsys):
+    out = tmp_path / "a"
+    args = ["train", "--preset", "cartpole", "--eval-episodes", "1", "--quiet", "--anneal-lr"]
+    assert main(args + ["--episodes", "20", "--out", str(out)]) == 0
+    before = (out / "metrics.csv").read_bytes()
+    assert main(["train", "--resume", str(out), "--episodes", "40", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot be extended" in err
+    assert (out / "metrics.csv").read_bytes() == before and (out / "summary.json").exists()
+    assert main(["train", "--resume", str(out), "--episodes", "20", "--quiet"]) == 0
+
+
 def test_sigint_checkpoints_and_says_how_to_resume(tmp_path):
     out = tmp_path / "r"
     proc = subprocess.Popen([sys.executable, "-m", "sreinforce.cli", "train", "--preset",

@@ -336,7 +336,11 @@ class Agent:
         if state is None:
             raise UserError(f"'{run_dir}' has no checkpoint to resume from")
         agent = cls.load(run_dir)
-        if episodes is not None:
+        if episodes is not None and episodes != agent.config.episodes:
+            if agent.config.anneal_lr:
+                raise UserError(f"this run anneals its learning rate over its "
+                                f"{agent.config.episodes} episodes, so it cannot be extended: "
+                                "resume it without --episodes")
             if episodes < agent.episode:
                 raise UserError(f"--episodes {episodes} is below the {agent.episode} episodes "
                                 "already trained")

@@ -14,6 +14,13 @@ AVX-512) are laid out first and the others last, so when the odd-sized ones add 
 than 32 elements (biases of the action heads in every preset) each element meets the same
 instruction as under ``torch.optim.Adam`` and the results are identical; otherwise they agree
 to float32 rounding.
+
+Not a ``torch.optim.Optimizer`` (torch's lr schedulers do not take it; change
+``param_groups[0]["lr"]``), no weight decay or amsgrad, and a parameter without a gradient
+counts as a zero gradient (torch's Adam skips it). The parameters are views into the buffer:
+anything that swaps their tensors (``p.data = ...``, ``load_state_dict(assign=True)``, a
+``deepcopy`` of the network alone) detaches them from it; copy values in place instead
+(``load_state_dict`` without ``assign`` does).
 """
 
 from __future__ import annotations
@@ -72,8 +79,11 @@ class FlatAdam:
         group = self.param_groups[0]
         lr, (beta1, beta2), eps = group["lr"], group["betas"], group["eps"]
         for p, g in zip(self.params, self._grad_views, strict=True):
-            if p.grad is not g:  # autograd replaced it (e.g. zero_grad(set_to_none) elsewhere)
-                g.copy_(p.grad)
+            if p.grad is not g:  # replaced, e.g. by net.zero_grad() (torch sets it to None)
+                if p.grad is None:
+                    g.zero_()
+                else:
+                    g.copy_(p.grad)
                 p.grad = g
         self._step += 1
         step = float(self._step)

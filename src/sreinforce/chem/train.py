@@ -392,6 +392,8 @@ def run(config: ReleaseConfig, out: Path, generator: str | None = None,
     reward_fn = logp_reward(predictor.predict, config)
     eval_gen = torch.Generator().manual_seed(config.seed + 1)
 
+    from sreinforce.chem.molecules import is_valid
+
     def metrics(smiles: list[str]) -> tuple[dict[str, float], list[dict]]:
         m, rows = describe(smiles, predictor.predict, corpus_canon, config.logp_low,
                            config.logp_high)
@@ -404,8 +406,6 @@ def run(config: ReleaseConfig, out: Path, generator: str | None = None,
 
     def monitor(m: StackGRU, it: int) -> dict[str, float]:
         smiles = _sample_smiles(m, config.n_to_generate, eval_gen)
-        from sreinforce.chem.molecules import is_valid
-
         r = reward_fn(smiles)
         # RDKit's verdict, not r != reward_invalid (a config may give valid molecules 0 too)
         valid = np.array([bool(s) and in_alphabet(s) and is_valid(s) for s in smiles])

@@ -94,7 +94,9 @@ class PolicyNet(nn.Module):
         Categorical networks keep their activations and get their gradient from
         :meth:`accumulate_grad`'s hand-written backward pass (the aten backward kernels autograd
         itself calls, in its order, so the gradient is the same to the bit: tests/test_policies
-        .py); Gaussian ones keep the autograd graph.
+        .py); Gaussian ones keep the autograd graph. The categorical path repeats
+        :meth:`forward`'s layers and fills every parameter's gradient (``requires_grad`` and
+        hooks are not consulted): a subclass that changes ``forward`` must change it too.
         """
         if not self.discrete:
             logp = self.log_prob(obs, actions)
