@@ -117,3 +117,35 @@ def test_anneal_lr_schedule_is_linear_to_zero():
     assert agent.returns[:2] == constant.returns[:2]
     assert agent.net.state_dict()["head.weight"].ne(
         constant.net.state_dict()["head.weight"]).any()
+
+
+def test_value_baseline_advantage_and_fit():
+    """baseline='value': the loss sees G_t - V(s_t) with V before the episode's value steps,
+    and those steps lower V's squared error on that episode; the policy init is unchanged."""
+    import numpy as np
+    import torch
+
+    from sreinforce.algorithms.losses import returns_to_go
+
+    plain = Reinforce("CartPole-v0", seed=3)
+    agent = Reinforce("CartPole-v0", seed=3, baseline="value", value_steps=20)
+    for k, v in plain.net.state_dict().items():
+        assert torch.equal(v, agent.net.state_dict()[k]), k
+    obs = torch.randn(40, 4)
+    g = returns_to_go(np.ones(40), 0.99)
+    with torch.no_grad():
+        v0 = agent.value_net(obs).double().numpy()
+    mse0 = float(np.mean((v0 - g) ** 2))
+    adv = agent._value_update(obs, g)
+    assert np.allclose(adv, g - v0, atol=1e-12)
+    with torch.no_grad():
+        mse1 = float(np.mean((agent.value_net(obs).double().numpy() - g) ** 2))
+    assert mse1 < 0.97 * mse0
+    # one episode of training moves the value net and gives a different policy update
+    agent.learn(3, progress=False)
+    plain.learn(3, progress=False)
+    assert agent.returns[0] == plain.returns[0]
+    assert agent.net.state_dict()["head.weight"].ne(plain.net.state_dict()["head.weight"]).any()
+    from sreinforce.errors import UserError
+    with pytest.raises(UserError, match="baseline must be none or value"):
+        Reinforce("CartPole-v0", baseline="critic")

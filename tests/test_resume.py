@@ -148,3 +148,17 @@ def test_checkpoint_from_another_run_is_a_one_line_error(tmp_path, capsys):
     assert main(["evaluate", str(out), "--episodes", "1"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "does not fit this run" in err
+
+
+def test_value_baseline_resumes_byte_identical(tmp_path):
+    """The value network and its optimizer are in the checkpoint: resume = one long run."""
+    short, long = tmp_path / "short", tmp_path / "long"
+    args = ["train", "--preset", "cartpole", "--eval-episodes", "1", "--quiet", "--seed", "4",
+            "--baseline", "value", "--normalize-returns"]
+    assert main(args + ["--episodes", "30", "--out", str(long)]) == 0
+    assert main(args + ["--episodes", "12", "--out", str(short)]) == 0
+    assert main(["train", "--resume", str(short), "--episodes", "30", "--quiet"]) == 0
+    assert (short / "metrics.csv").read_bytes() == (long / "metrics.csv").read_bytes()
+    state = torch.load(short / "checkpoint.pt", weights_only=True)
+    assert set(state["value_net"]) == {"trunk.0.weight", "trunk.0.bias", "head.weight",
+                                       "head.bias"}

@@ -46,6 +46,14 @@ class Config:
         default="shared")
     normalize_returns: bool = _help("standardise G_t within each episode before the loss",
                                     default=False)
+    baseline: str = _help("'none' (the paper's REINFORCE) or 'value': subtract a learned state "
+                          "value V(s_t) from G_t, REINFORCE with baseline (Sutton & Barto "
+                          "13.4; not in the paper); with normalize_returns the advantages are "
+                          "then standardised", default="none")
+    value_lr: float = _help("Adam learning rate of the value network (baseline=value)",
+                            default=1e-3)
+    value_steps: int = _help("value-network gradient steps on each episode's returns "
+                             "(baseline=value)", default=5)
     max_episode_steps: int = _help("episode step limit; 0 keeps the environment's own",
                                    default=0)
     torch_threads: int = _help("torch intra-op threads, fixed so results do not depend on the "
@@ -109,6 +117,10 @@ class Config:
              f"activation must be one of {', '.join(ACTIVATIONS)}, got '{self.activation}'"),
             (self.gaussian_head in ("shared", "separate"),
              f"gaussian_head must be shared or separate, got '{self.gaussian_head}'"),
+            (self.baseline in ("none", "value"),
+             f"baseline must be none or value, got '{self.baseline}'"),
+            (self.value_lr > 0, f"value_lr must be > 0, got {self.value_lr}"),
+            (self.value_steps >= 1, f"value_steps must be >= 1, got {self.value_steps}"),
             (self.max_episode_steps >= 0, "max_episode_steps must be >= 0"),
             (self.torch_threads >= 1, "torch_threads must be >= 1"),
             (self.eval_episodes >= 0, "eval_episodes must be >= 0"),

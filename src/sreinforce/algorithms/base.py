@@ -27,7 +27,7 @@ from sreinforce.algorithms.rollout import Trajectory, episode_rng, episode_seed,
 from sreinforce.config import Config, from_preset
 from sreinforce.envs import make_env, space_info
 from sreinforce.errors import Interrupted, UserError
-from sreinforce.policies.nn import PolicyNet
+from sreinforce.policies.nn import PolicyNet, ValueNet
 from sreinforce.runio import (
     FORMAT_VERSION,
     METRICS_COLUMNS,
@@ -61,6 +61,12 @@ class Agent:
                              self.config.activation, self.space["discrete"], n_out,
                              self.config.gaussian_head)
         self.optimizer = FlatAdam(self.net.parameters(), lr=self.config.lr)
+        self.value_net: ValueNet | None = None  # REINFORCE with baseline (baseline='value')
+        if self.config.baseline == "value":  # made after the policy: its init is unchanged
+            self.value_net = ValueNet(self.space["obs_dim"], tuple(self.config.hidden),
+                                      self.config.activation)
+            self.value_optimizer = torch.optim.Adam(self.value_net.parameters(),
+                                                    lr=self.config.value_lr)
         self.episode = 0
         self.returns: list[float] = []
         self.wall_seconds = 0.0
@@ -105,11 +111,14 @@ class Agent:
                        episode_rng(c.seed, episode), where=f"training episode {episode}")
         t1 = time.perf_counter()
         g = returns_to_go(traj.rewards, c.gamma)
+        obs = torch.from_numpy(traj.obs)
+        if self.value_net is not None:
+            g = self._value_update(obs, g)
         if c.normalize_returns:
             g = normalize(g)
         # one batched forward; the gradient flows from d loss / d logp back through the net
         logp, cache = self.net.log_prob_for_update(
-            torch.from_numpy(traj.obs), torch.as_tensor(traj.actions, dtype=self._act_dtype()))
+            obs, torch.as_tensor(traj.actions, dtype=self._act_dtype()))
         loss, dlogp, stats = self._loss(traj, logp, torch.from_numpy(g).float(), sampler)
         self.optimizer.zero_grad()
         self.net.accumulate_grad(cache, dlogp)
@@ -128,6 +137,19 @@ class Agent:
                   "rollout_seconds": t1 - t0, "update_seconds": t2 - t1,
                   "sr_wait_seconds": sr_wait}
         return {"row": row, "timing": timing}
+
+    def _value_update(self, obs: torch.Tensor, g: np.ndarray) -> np.ndarray:
+        """Advantages G_t - V(s_t) with V before this episode, then ``value_steps`` Adam steps
+        on the mean squared error of V(s_t) to G_t."""
+        target = torch.from_numpy(g).float()
+        with torch.no_grad():
+            advantage = g - self.value_net(obs).double().numpy()
+        for _ in range(self.config.value_steps):
+            loss = torch.nn.functional.mse_loss(self.value_net(obs), target)
+            self.value_optimizer.zero_grad()
+            loss.backward()
+            self.value_optimizer.step()
+        return advantage
 
     def learn(self, episodes: int | None = None, out: str | Path | None = None,
               progress: bool = True, force: bool = False) -> Agent:
@@ -264,7 +286,10 @@ class Agent:
         return {"net": _weights(self.net), "optimizer": self.optimizer.state_dict(),
                 "episode": self.episode,
                 "returns": torch.tensor(self.returns, dtype=torch.float64),
-                "wall_seconds": self.wall_seconds, "extra": self._extra_state()}
+                "wall_seconds": self.wall_seconds, "extra": self._extra_state(),
+                **({"value_net": _weights(self.value_net),
+                    "value_optimizer": self.value_optimizer.state_dict()}
+                   if self.value_net is not None else {})}
 
     def _restore(self, state: dict[str, Any]) -> None:
         self.net.load_state_dict(state["net"])
@@ -273,6 +298,9 @@ class Agent:
         self.returns = state["returns"].tolist()
         self.wall_seconds = float(state["wall_seconds"])
         self._restore_extra(state["extra"])
+        if self.value_net is not None:
+            self.value_net.load_state_dict(state["value_net"])
+            self.value_optimizer.load_state_dict(state["value_optimizer"])
 
     def _extra_state(self) -> dict[str, Any]:
         return {}

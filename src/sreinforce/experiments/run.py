@@ -22,13 +22,19 @@ MANIFEST = "experiment.json"
 
 
 def git_commit() -> str | None:
-    """The commit of the source tree sreinforce runs from, if it is a git checkout."""
+    """The commit of the source tree sreinforce runs from, if it is a git checkout, with
+    ``+dirty`` when the package's tracked sources differ from that commit."""
+    here = Path(__file__).resolve().parents[1]
     try:
         out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                             cwd=Path(__file__).resolve().parent, timeout=10)
+                             cwd=here, timeout=10)
+        if out.returncode != 0 or not out.stdout.strip():
+            return None
+        status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "."],
+                                capture_output=True, text=True, cwd=here, timeout=10)
     except (OSError, subprocess.TimeoutExpired):
         return None
-    return out.stdout.strip() or None if out.returncode == 0 else None
+    return out.stdout.strip() + ("+dirty" if status.stdout.strip() else "")
 
 
 def machine() -> dict[str, Any]:

@@ -39,6 +39,18 @@ def _mlp(sizes: list[int], activation: str) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
+class ValueNet(nn.Module):
+    """V(s): the learned baseline of REINFORCE with baseline (``baseline='value'``)."""
+
+    def __init__(self, obs_dim: int, hidden: tuple[int, ...], activation: str) -> None:
+        super().__init__()
+        self.trunk = _mlp([obs_dim, *hidden], activation)
+        self.head = nn.Linear(hidden[-1], 1)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.head(self.trunk(obs)).squeeze(-1)
+
+
 class PolicyNet(nn.Module):
     """pi_theta(a|s). Discrete: logits over ``n_actions``. Continuous: mean and log-std.
 
