@@ -160,3 +160,34 @@ def test_kl_penalty_is_zero_at_the_prior_and_pulls_back_to_it():
     for _ in range(20):
         stats = policy_step(model, opt, batch, config, use_is=False, prior=prior)
     assert stats["kl_prior"] < start / 2 and kl(model) < start / 2
+
+
+def test_repeat_limit_pays_the_in_range_reward_a_limited_number_of_times():
+    """Memory: RDKit-canonical duplicates share one count; out-of-range and invalid untouched."""
+    from sreinforce.chem.molecules import crippen_logp
+    from sreinforce.chem.train import RepeatLimited, logp_reward
+
+    config = ReleaseConfig(repeat_limit=2)
+    predict = lambda smiles: np.array([crippen_logp(s) for s in smiles])  # noqa: E731
+    plain = logp_reward(predict, config)
+    limited = RepeatLimited(plain, config)
+    batch = ["Cc1ccccc1", "c1ccccc1C", "CCO", "C1CC"]  # toluene logP 2.3 twice, ethanol, invalid
+    assert plain(batch).tolist() == [11, 11, 1, 0]
+    assert limited(batch).tolist() == [11, 11, 1, 0]
+    assert limited(["Cc1ccccc1", "Oc1ccccc1", "CCO"]).tolist() == [1, 11, 1]
+    assert limited.penalised == 1 and limited.counts["Cc1ccccc1"] == 3
+    with pytest.raises(Exception, match="repeat_limit must be >= 0"):
+        ReleaseConfig(repeat_limit=-1).validate()
+
+
+def test_repeat_limit_changes_the_loop_and_counts():
+    config = dict(n_iterations=4, n_policy=5, n_policy_replay=8, lr=0.02, seed=0)
+    models = []
+    for limit in (1, 0):
+        torch.manual_seed(0)
+        models.append(StackGRU(TINY))
+        result = finetune(models[-1], starts_with_c, ReleaseConfig(**config, repeat_limit=limit),
+                          log=lambda _: None)
+        assert (result["repeat_penalised"] > 0) == (limit == 1)
+    on, off = (m.state_dict() for m in models)
+    assert any(not torch.equal(on[k], off[k]) for k in on)

@@ -149,3 +149,29 @@ def test_value_baseline_advantage_and_fit():
     from sreinforce.errors import UserError
     with pytest.raises(UserError, match="baseline must be none or value"):
         Reinforce("CartPole-v0", baseline="critic")
+
+
+def test_time_limit_is_not_a_terminal_state_for_the_value_baseline():
+    """rollout marks time-limit ends; the value baseline bootstraps them with gamma^(T-t) V(s_T)."""
+    from sreinforce.algorithms.rollout import Trajectory
+    from sreinforce.envs import make_env
+
+    cut = make_env("CartPole-v0", env_kwargs={"max_episode_steps": 5})
+    traj = rollout(cut, RandomPolicy(), 0, np.random.default_rng(0))
+    assert traj.length == 5 and traj.truncated and traj.last_obs.shape == (4,)
+    fall = rollout(make_env("CartPole-v0"), RandomPolicy(), 0, np.random.default_rng(0))
+    assert fall.length < 200 and not fall.truncated  # the pole fell: a terminal state
+
+    agent = Reinforce("CartPole-v0", seed=0, baseline="value", gamma=0.9)
+    obs = torch.randn(3, 4)
+    g = returns_to_go(np.ones(3), 0.9)
+    last = np.ones(4, dtype=np.float32)
+    with torch.no_grad():
+        v = agent.value_net(obs).double().numpy()
+        v_last = float(agent.value_net(torch.from_numpy(last)[None])[0])
+    ended = Trajectory(obs.numpy(), np.zeros(3), np.ones(3), np.zeros(3), False, last)
+    timed_out = Trajectory(obs.numpy(), np.zeros(3), np.ones(3), np.zeros(3), True, last)
+    np.testing.assert_allclose(agent._value_update(obs, g, ended), g - v, atol=1e-6)
+    agent = Reinforce("CartPole-v0", seed=0, baseline="value", gamma=0.9)
+    np.testing.assert_allclose(agent._value_update(obs, g, timed_out),
+                               g + v_last * np.array([0.9 ** 3, 0.9 ** 2, 0.9]) - v, atol=1e-6)

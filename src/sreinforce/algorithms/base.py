@@ -113,7 +113,7 @@ class Agent:
         g = returns_to_go(traj.rewards, c.gamma)
         obs = torch.from_numpy(traj.obs)
         if self.value_net is not None:
-            g = self._value_update(obs, g)
+            g = self._value_update(obs, g, traj)
         if c.normalize_returns:
             g = normalize(g)
         # one batched forward; the gradient flows from d loss / d logp back through the net
@@ -138,18 +138,24 @@ class Agent:
                   "sr_wait_seconds": sr_wait}
         return {"row": row, "timing": timing}
 
-    def _value_update(self, obs: torch.Tensor, g: np.ndarray) -> np.ndarray:
+    def _value_update(self, obs: torch.Tensor, g: np.ndarray, traj: Trajectory | None = None
+                      ) -> np.ndarray:
         """Advantages G_t - V(s_t) with V before this episode, then ``value_steps`` Adam steps
-        on the mean squared error of V(s_t) to G_t."""
-        target = torch.from_numpy(g).float()
+        on the mean squared error of V(s_t) to G_t. An episode cut by the time limit is not
+        a terminal state: its G_t gets gamma^(T-t) V(s_T) added (bootstrapping, as SB3 does
+        for timeouts) before both uses."""
         with torch.no_grad():
-            advantage = g - self.value_net(obs).double().numpy()
+            v = self.value_net(obs).double().numpy()
+            if traj is not None and traj.truncated and traj.last_obs is not None:
+                v_last = float(self.value_net(torch.from_numpy(traj.last_obs)[None])[0])
+                g = g + v_last * self.config.gamma ** np.arange(len(g), 0, -1)
+        target = torch.from_numpy(g).float()
         for _ in range(self.config.value_steps):
             loss = torch.nn.functional.mse_loss(self.value_net(obs), target)
             self.value_optimizer.zero_grad()
             loss.backward()
             self.value_optimizer.step()
-        return advantage
+        return g - v
 
     def learn(self, episodes: int | None = None, out: str | Path | None = None,
               progress: bool = True, force: bool = False) -> Agent:

@@ -33,6 +33,8 @@ class Trajectory:
     actions: np.ndarray
     rewards: np.ndarray
     behavior_logp: np.ndarray
+    truncated: bool = False  # ended by the time limit rather than a terminal state
+    last_obs: np.ndarray | None = None  # s_T
 
     @property
     def length(self) -> int:
@@ -64,7 +66,7 @@ def rollout(env: gym.Env, policy: RolloutPolicy, env_seed: int | None,
     low, high = (space.low, space.high) if box else (None, None)
     obs, _ = env.reset(seed=env_seed)
     states, actions, rewards, logps = [], [], [], []
-    done = False
+    done = terminated = False
     while not done:
         states.append(obs)
         if greedy:
@@ -78,7 +80,8 @@ def rollout(env: gym.Env, policy: RolloutPolicy, env_seed: int | None,
         logps.append(logp)
         done = terminated or truncated
     traj = Trajectory(np.asarray(states, dtype=np.float32), np.asarray(actions),
-                      np.asarray(rewards, dtype=np.float64), np.asarray(logps, dtype=np.float64))
+                      np.asarray(rewards, dtype=np.float64), np.asarray(logps, dtype=np.float64),
+                      truncated=not terminated, last_obs=np.asarray(obs, dtype=np.float32))
     _check_finite(traj, obs, where)
     return traj
 

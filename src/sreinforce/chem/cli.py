@@ -123,6 +123,10 @@ def add_commands(sub) -> None:
     p.add_argument("--kl-coef", type=float, default=None,
                    help="weight of a per-token KL penalty to the pretrained generator "
                         "(not in ReLeaSE; default 0 = off)")
+    p.add_argument("--repeat-limit", type=int, default=None,
+                   help="a molecule earns the in-range reward for its first N samples only, "
+                        "later ones earn the out-of-range reward (memory-assisted RL; "
+                        "default 0 = off)")
     p.add_argument("--sr-generations", type=int, default=None)
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=_guarded(cmd_train))

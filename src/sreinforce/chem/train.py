@@ -64,6 +64,12 @@ class ReleaseConfig:
     over the step's sampled prefixes, pi_prior = the pretrained generator, frozen (not in
     ReLeaSE or the paper; 0 = off). It keeps the fine-tuned generator's size and diversity
     near the prior's while the reward moves it."""
+    repeat_limit: int = 0
+    """Memory of the fine-tuning (not in ReLeaSE or the paper; 0 = off): a molecule (canonical
+    SMILES) earns reward_in for its first ``repeat_limit`` in-range samples in policy steps;
+    later samples of it earn reward_out, so the update stops piling probability onto a few
+    molecules (Blaschke et al. 2020's memory-assisted RL, with buckets of identical molecules).
+    Monitoring and the final evaluation use the plain reward."""
     lr: float = 3e-5
     """Adam learning rate of the fine-tuning (ReLeaSE: Adadelta 0.001)."""
     grad_clip: float = 3.0
@@ -109,6 +115,8 @@ class ReleaseConfig:
             raise UserError(f"algo must be release or s-release, got '{self.algo}'")
         if self.predictor not in ("crippen", "experimental"):
             raise UserError(f"predictor must be crippen or experimental, got '{self.predictor}'")
+        if self.repeat_limit < 0:
+            raise UserError(f"repeat_limit must be >= 0 (0 = off), got {self.repeat_limit}")
         for name in ("n_iterations", "n_policy", "n_policy_replay", "n_to_generate",
                      "max_tries", "sr_every", "sr_start"):
             if getattr(self, name) < 1:
@@ -145,6 +153,30 @@ def logp_reward(predict: Callable[[list[str]], np.ndarray], config: ReleaseConfi
             r[valid] = np.where(inside, config.reward_in, config.reward_out)
         return r
     return reward
+
+
+class RepeatLimited:
+    """``reward_fn`` with the ``repeat_limit`` memory: the in-range reward of a molecule is paid
+    for its first ``limit`` samples (counted in call order, by canonical SMILES, or the string
+    itself when RDKit cannot parse it); ``penalised``
+    counts the samples paid reward_out instead."""
+
+    def __init__(self, reward_fn: RewardFn, config: ReleaseConfig) -> None:
+        self.reward_fn, self.config = reward_fn, config
+        self.counts: dict[str, int] = {}
+        self.penalised = 0
+
+    def __call__(self, smiles: list[str]) -> np.ndarray:
+        from sreinforce.chem.molecules import canonical
+
+        r = np.array(self.reward_fn(smiles), dtype=float)
+        for i in np.flatnonzero(r == self.config.reward_in):
+            key = canonical(smiles[i]) or smiles[i]
+            self.counts[key] = self.counts.get(key, 0) + 1
+            if self.counts[key] > self.config.repeat_limit:
+                r[i] = self.config.reward_out
+                self.penalised += 1
+        return r
 
 
 def finished_smiles(seq: np.ndarray) -> str:
@@ -276,6 +308,7 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
     fits: list[dict[str, Any]] = []
     formulas: list[Expression] | None = None
     rows, start = [], time.time()
+    policy_reward_fn = RepeatLimited(reward_fn, config) if config.repeat_limit else reward_fn
     csv = CsvLog(out / "iterations.csv", ITERATION_COLUMNS) if out else None
     try:
         for it in range(1, config.n_iterations + 1):
@@ -295,7 +328,8 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
                     sampler = lambda n, p=policy: p.sample(n, model.config.max_length, np_rng)  # noqa: E731
                 else:
                     sampler = lambda n: nn_sample(model, n, gen)  # noqa: E731
-                batch = replay_batch(sampler, reward_fn, config.n_policy_replay, config.max_tries)
+                batch = replay_batch(sampler, policy_reward_fn, config.n_policy_replay,
+                                     config.max_tries)
                 stats = policy_step(model, opt, batch, config, use_is, prior)
                 policy_rewards.append(float(batch["rewards"].mean()))
                 capped += batch["capped"]
@@ -336,7 +370,8 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
         if csv:
             csv.close()
     return {"rows": rows, "fits": fits, "formulas": formulas,
-            "seconds": time.time() - start}
+            "seconds": time.time() - start,
+            "repeat_penalised": getattr(policy_reward_fn, "penalised", 0)}
 
 
 def _collect(fitter: Fitter, it: int, fit_data: dict[int, dict[str, Any]]
@@ -433,6 +468,7 @@ def run(config: ReleaseConfig, out: Path, generator: str | None = None,
         "final_reward": float(np.mean([r["policy_reward"] for r in result["rows"][-5:]])),
         "max_policy_reward": float(max(r["policy_reward"] for r in result["rows"])),
         "capped_total": int(sum(r["capped"] for r in result["rows"])),
+        "repeat_penalised": int(result["repeat_penalised"]),
         "state_changed_share": float(np.mean(changed)) if changed else None,
         "finetune_seconds": result["seconds"], "total_seconds": time.time() - t0,
         "sample_molecules": [r["smiles"] for r in after_rows if r["valid"]][:20],
