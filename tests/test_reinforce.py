@@ -8,6 +8,7 @@ from helpers import RandomPolicy
 from sreinforce.algorithms.losses import returns_to_go
 from sreinforce.algorithms.reinforce import Reinforce
 from sreinforce.algorithms.rollout import episode_rng, episode_seed, evaluate, rollout
+from sreinforce.errors import UserError
 
 
 def test_batched_gradient_equals_step_by_step_autograd():
@@ -86,7 +87,6 @@ def test_reinforce_improves_cartpole_over_random():
 
 
 def test_learn_never_appends_to_another_run(tmp_path):
-    from sreinforce.errors import UserError
 
     other = Reinforce("CartPole-v0", seed=2, eval_episodes=1).learn(5, out=tmp_path / "other",
                                                                     progress=False)
@@ -146,7 +146,6 @@ def test_value_baseline_advantage_and_fit():
     plain.learn(3, progress=False)
     assert agent.returns[0] == plain.returns[0]
     assert agent.net.state_dict()["head.weight"].ne(plain.net.state_dict()["head.weight"]).any()
-    from sreinforce.errors import UserError
     with pytest.raises(UserError, match="baseline must be none or value"):
         Reinforce("CartPole-v0", baseline="critic")
 
@@ -175,3 +174,31 @@ def test_time_limit_is_not_a_terminal_state_for_the_value_baseline():
     agent = Reinforce("CartPole-v0", seed=0, baseline="value", gamma=0.9)
     np.testing.assert_allclose(agent._value_update(obs, g, timed_out),
                                g + v_last * np.array([0.9 ** 3, 0.9 ** 2, 0.9]) - v, atol=1e-6)
+
+
+def test_entropy_bonus_enters_the_loss_as_minus_beta_log_pi_and_keeps_entropy_up():
+    class Recording(Reinforce):
+        def _loss(self, traj, logp, g, sampler):
+            self.seen = (logp.detach().clone(), g.clone())
+            return super()._loss(traj, logp, g, sampler)
+
+    plain = Recording("CartPole-v0", seed=1, normalize_returns=True)
+    bonus = Recording("CartPole-v0", seed=1, normalize_returns=True, ent_coef=0.3)
+    plain.train_episode(1)
+    bonus.train_episode(1)
+    logp, g = plain.seen
+    assert torch.equal(bonus.seen[0], logp)
+    torch.testing.assert_close(bonus.seen[1], g - 0.3 * (logp - logp.mean()), rtol=0, atol=1e-6)
+
+    obs = torch.from_numpy(rollout(plain.env, RandomPolicy(), 3, np.random.default_rng(3)).obs)
+
+    def entropy(agent):
+        p = agent.net.probs(obs).detach()
+        return float(-(p * p.log()).sum(1).mean())
+
+    runs = {beta: Reinforce("CartPole-v0", seed=2, lr=1e-2, ent_coef=beta,
+                            normalize_returns=True).learn(30, progress=False)
+            for beta in (0.0, 2.0)}
+    assert entropy(runs[2.0]) > max(0.65, entropy(runs[0.0]) + 0.1)  # ln 2 = 0.693 at most
+    with pytest.raises(UserError, match="ent_coef must be >= 0"):
+        Reinforce("CartPole-v0", ent_coef=-1)

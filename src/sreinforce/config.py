@@ -54,6 +54,11 @@ class Config:
                             default=1e-3)
     value_steps: int = _help("value-network gradient steps on each episode's returns "
                              "(baseline=value)", default=5)
+    ent_coef: float = _help("entropy bonus beta: the loss sees G_t - beta (log pi(a_t|s_t) - "
+                            "its episode mean), after the baseline and normalisation; its "
+                            "expected gradient is beta times the gradient of the policy's "
+                            "entropy (A2C/PPO's ent_coef in score-function form; the centring "
+                            "is a constant baseline; not in the paper)", default=0.0)
     max_episode_steps: int = _help("episode step limit; 0 keeps the environment's own",
                                    default=0)
     torch_threads: int = _help("torch intra-op threads, fixed so results do not depend on the "
@@ -120,6 +125,7 @@ class Config:
             (self.baseline in ("none", "value"),
              f"baseline must be none or value, got '{self.baseline}'"),
             (self.value_lr > 0, f"value_lr must be > 0, got {self.value_lr}"),
+            (self.ent_coef >= 0, f"ent_coef must be >= 0, got {self.ent_coef}"),
             (self.value_steps >= 1, f"value_steps must be >= 1, got {self.value_steps}"),
             (self.max_episode_steps >= 0, "max_episode_steps must be >= 0"),
             (self.torch_threads >= 1, "torch_threads must be >= 1"),

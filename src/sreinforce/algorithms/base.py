@@ -119,7 +119,11 @@ class Agent:
         # one batched forward; the gradient flows from d loss / d logp back through the net
         logp, cache = self.net.log_prob_for_update(
             obs, torch.as_tensor(traj.actions, dtype=self._act_dtype()))
-        loss, dlogp, stats = self._loss(traj, logp, torch.from_numpy(g).float(), sampler)
+        g = torch.from_numpy(g).float()
+        if c.ent_coef:  # entropy bonus, score-function form, centred within the episode
+            bonus = logp.detach()
+            g = g - c.ent_coef * (bonus - bonus.mean())
+        loss, dlogp, stats = self._loss(traj, logp, g, sampler)
         self.optimizer.zero_grad()
         self.net.accumulate_grad(cache, dlogp)
         if c.anneal_lr:

@@ -116,7 +116,8 @@ def pretrain_predictor(smiles: list[str], labels: np.ndarray, out: Path,
                        config: PredictorConfig | None = None, epochs: int = 30,
                        minutes: float | None = None, batch: int = 128, lr: float = 2e-3,
                        seed: int = 0, label_name: str = "crippen", log: Log = print) -> dict:
-    """MSE regression on a 90/10 split; the held-out R2 and RMSE are recorded."""
+    """MSE regression on a 90/10 split, Adam with cosine decay to lr/20 over ``epochs``;
+    the held-out R2 and RMSE are recorded after every epoch."""
     torch.manual_seed(seed)
     rng = random.Random(seed)
     pairs = list(zip(smiles, labels.tolist(), strict=True))
@@ -124,6 +125,9 @@ def pretrain_predictor(smiles: list[str], labels: np.ndarray, out: Path,
     mean, std = float(np.mean([y for _, y in train])), float(np.std([y for _, y in train]))
     model = LogPPredictor(config, mean=mean, std=std)
     opt = torch.optim.Adam(model.parameters(), lr=lr)
+    total = epochs * math.ceil(len(train) / batch)
+    sched = torch.optim.lr_scheduler.LambdaLR(
+        opt, lambda s: 0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * min(s, total) / total)))
     start, history, step = time.time(), [], 0
     out.mkdir(parents=True, exist_ok=True)
     held_y = np.array([y for _, y in held])
@@ -141,6 +145,7 @@ def pretrain_predictor(smiles: list[str], labels: np.ndarray, out: Path,
             loss.backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
             opt.step()
+            sched.step()
             step += 1
         pred = model.predict([s for s, _ in held])
         rmse = float(np.sqrt(np.mean((pred - held_y) ** 2)))
@@ -148,7 +153,8 @@ def pretrain_predictor(smiles: list[str], labels: np.ndarray, out: Path,
         history.append({"epoch": epoch, "minutes": (time.time() - start) / 60,
                         "held_rmse": rmse, "held_r2": r2})
         log(f"predictor epoch {epoch}: held-out RMSE {rmse:.3f}, R2 {r2:.3f}")
-    meta = {"labels": label_name, "epochs": len(history), "seed": seed, "n": len(pairs),
+    meta = {"labels": label_name, "epochs": len(history), "epochs_planned": epochs,
+            "schedule": "cosine to lr/20", "lr": lr, "seed": seed, "n": len(pairs),
             "held_rmse": history[-1]["held_rmse"], "held_r2": history[-1]["held_r2"],
             "config": model.config.to_dict(), "history": history}
     save_predictor(model, out / f"predictor-{label_name}.pt", meta)
