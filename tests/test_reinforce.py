@@ -200,5 +200,9 @@ def test_entropy_bonus_enters_the_loss_as_minus_beta_log_pi_and_keeps_entropy_up
                             normalize_returns=True).learn(30, progress=False)
             for beta in (0.0, 2.0)}
     assert entropy(runs[2.0]) > max(0.65, entropy(runs[0.0]) + 0.1)  # ln 2 = 0.693 at most
+    from sreinforce.algorithms.base import entropy_coef
+    c = bonus.config.replace(episodes=100, anneal_ent=True)
+    assert [entropy_coef(c, e) for e in (1, 51, 100)] == pytest.approx([0.3, 0.15, 0.003])
+    assert entropy_coef(c.replace(anneal_ent=False), 100) == 0.3
     with pytest.raises(UserError, match="ent_coef must be >= 0"):
         Reinforce("CartPole-v0", ent_coef=-1)

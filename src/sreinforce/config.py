@@ -59,6 +59,8 @@ class Config:
                             "expected gradient is beta times the gradient of the policy's "
                             "entropy (A2C/PPO's ent_coef in score-function form; the centring "
                             "is a constant baseline; not in the paper)", default=0.0)
+    anneal_ent: bool = _help("decay ent_coef linearly to 0 over the episodes budget, like "
+                             "anneal_lr (not in the paper)", default=False)
     max_episode_steps: int = _help("episode step limit; 0 keeps the environment's own",
                                    default=0)
     torch_threads: int = _help("torch intra-op threads, fixed so results do not depend on the "

@@ -122,7 +122,7 @@ class Agent:
         g = torch.from_numpy(g).float()
         if c.ent_coef:  # entropy bonus, score-function form, centred within the episode
             bonus = logp.detach()
-            g = g - c.ent_coef * (bonus - bonus.mean())
+            g = g - entropy_coef(c, episode) * (bonus - bonus.mean())
         loss, dlogp, stats = self._loss(traj, logp, g, sampler)
         self.optimizer.zero_grad()
         self.net.accumulate_grad(cache, dlogp)
@@ -375,8 +375,9 @@ class Agent:
             raise UserError(f"'{run_dir}' has no checkpoint to resume from")
         agent = cls.load(run_dir)
         if episodes is not None and episodes != agent.config.episodes:
-            if agent.config.anneal_lr:
-                raise UserError(f"this run anneals its learning rate over its "
+            if agent.config.anneal_lr or (agent.config.anneal_ent and agent.config.ent_coef):
+                what = "learning rate" if agent.config.anneal_lr else "entropy bonus"
+                raise UserError(f"this run anneals its {what} over its "
                                 f"{agent.config.episodes} episodes, so it cannot be extended: "
                                 "resume it without --episodes")
             if episodes < agent.episode:
@@ -410,6 +411,14 @@ def learning_rate(config: Config, episode: int) -> float:
     if not config.anneal_lr:
         return config.lr
     return config.lr * max(0.0, 1.0 - (episode - 1) / config.episodes)
+
+
+def entropy_coef(config: Config, episode: int) -> float:
+    """The entropy-bonus weight of episode ``episode``: ent_coef, or with ``anneal_ent`` the
+    same linear decay to 0 as ``anneal_lr``."""
+    if not config.anneal_ent:
+        return config.ent_coef
+    return config.ent_coef * max(0.0, 1.0 - (episode - 1) / config.episodes)
 
 
 def _tensorboard(out_dir: Path) -> Any:
