@@ -191,3 +191,12 @@ def test_repeat_limit_changes_the_loop_and_counts():
         assert (result["repeat_penalised"] > 0) == (limit == 1)
     on, off = (m.state_dict() for m in models)
     assert any(not torch.equal(on[k], off[k]) for k in on)
+
+
+def test_anneal_lr_steps_down_linearly_over_the_policy_steps():
+    from sreinforce.chem.train import step_lr
+
+    c = ReleaseConfig(lr=1e-3, n_iterations=50, n_policy=15, anneal_lr=True)
+    lrs = [step_lr(c, it, j) for it, j in ((1, 1), (1, 2), (26, 1), (50, 15))]
+    assert lrs == pytest.approx([1e-3, 1e-3 * 749 / 750, 1e-3 * 375 / 750, 1e-3 / 750])
+    assert step_lr(ReleaseConfig(lr=1e-3), 50, 15) == 1e-3

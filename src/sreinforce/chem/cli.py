@@ -127,6 +127,8 @@ def add_commands(sub) -> None:
                    help="a molecule earns the in-range reward for its first N samples only, "
                         "later ones earn the out-of-range reward (memory-assisted RL; "
                         "default 0 = off)")
+    p.add_argument("--anneal-lr", action="store_true", default=None,
+                   help="decay the learning rate linearly to 0 over the fine-tuning steps")
     p.add_argument("--sr-generations", type=int, default=None)
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=_guarded(cmd_train))

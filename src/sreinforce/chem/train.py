@@ -70,6 +70,10 @@ class ReleaseConfig:
     later samples of it earn reward_out, so the update stops piling probability onto a few
     molecules (Blaschke et al. 2020's memory-assisted RL, with buckets of identical molecules).
     Monitoring and the final evaluation use the plain reward."""
+    anneal_lr: bool = False
+    """Decay the learning rate linearly from lr to 0 over the n_iterations x n_policy steps,
+    lr_k = lr (1 - (k-1)/K) at step k (not in ReLeaSE or the paper; as the control tasks'
+    ``anneal_lr``)."""
     lr: float = 3e-5
     """Adam learning rate of the fine-tuning (ReLeaSE: Adadelta 0.001)."""
     grad_clip: float = 3.0
@@ -285,6 +289,14 @@ def sr_requests(model: StackGRU, seqs: list[np.ndarray], rewards: np.ndarray,
     return reqs, {"rows": len(X), "state_changed_share": changed, "X": X, "Y": Y}
 
 
+def step_lr(config: ReleaseConfig, it: int, j: int) -> float:
+    """Learning rate of policy step j of iteration it (both 1-based)."""
+    if not config.anneal_lr:
+        return config.lr
+    k, total = (it - 1) * config.n_policy + j, config.n_iterations * config.n_policy
+    return config.lr * (1 - (k - 1) / total)
+
+
 def generator_lr_opt(model: StackGRU, config: ReleaseConfig) -> torch.optim.Optimizer:
     return torch.optim.Adam(model.parameters(), lr=config.lr)
 
@@ -330,6 +342,8 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
                     sampler = lambda n: nn_sample(model, n, gen)  # noqa: E731
                 batch = replay_batch(sampler, policy_reward_fn, config.n_policy_replay,
                                      config.max_tries)
+                for group in opt.param_groups:
+                    group["lr"] = step_lr(config, it, j)
                 stats = policy_step(model, opt, batch, config, use_is, prior)
                 policy_rewards.append(float(batch["rewards"].mean()))
                 capped += batch["capped"]
