@@ -162,3 +162,28 @@ def test_value_baseline_resumes_byte_identical(tmp_path):
     state = torch.load(short / "checkpoint.pt", weights_only=True)
     assert set(state["value_net"]) == {"trunk.0.weight", "trunk.0.bias", "head.weight",
                                        "head.bias"}
+
+
+def test_local_workers_exit_when_the_experiment_process_is_killed(tmp_path):
+    """SIGKILL of `sreinforce experiment` runs no cleanup: its pool worker must notice and stop
+    writing the run directory (an orphan would race a new call resuming the same run)."""
+    out = tmp_path / "exp"
+    proc = subprocess.Popen([sys.executable, "-m", "sreinforce.cli", "experiment", "--preset",
+                             "cartpole", "--algos", "reinforce", "--seeds", "1", "--set",
+                             "episodes=100000", "--workers", "1", "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    metrics = out / "cartpole" / "reinforce" / "seed0" / "metrics.csv"
+    deadline = time.time() + 120
+    while _rows(metrics) < 30:
+        assert time.time() < deadline and proc.poll() is None
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)  # the parent only, not its process group
+    proc.wait()
+    sizes = []
+    for _ in range(60):  # the worker polls its parent every 0.5 s
+        sizes.append(metrics.stat().st_size)
+        if len(sizes) >= 6 and len(set(sizes[-6:])) == 1:
+            break
+        time.sleep(0.5)
+    assert len(set(sizes[-6:])) == 1, "the orphaned worker kept training"
+    assert _rows(metrics) < 100000

@@ -62,10 +62,26 @@ def execute(jobs: list[Job], executor: str, workers: int,
         on_done(job, result)
 
 
+def _exit_with_parent(parent: int, every: float = 0.5) -> None:
+    """Pool-worker initializer: a daemon thread ends this worker as soon as the experiment
+    process that started it is gone (killed by SIGTERM or SIGKILL, when no ``finally`` runs),
+    so an orphan never keeps writing a run directory that a new call may be resuming. The run
+    it leaves behind is resumed from its last checkpoint, as after any kill."""
+    import threading
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(every)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
 def _local(jobs: list[Job], workers: int) -> Iterator[tuple[Job, dict[str, Any]]]:
     # spawn: a fresh interpreter per worker (no forked torch or SR-worker state)
     context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context) as pool:
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=context,
+                             initializer=_exit_with_parent, initargs=(os.getpid(),)) as pool:
         pending = {pool.submit(run_job, job): job for job in jobs}
         try:
             while pending:
