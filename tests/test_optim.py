@@ -28,7 +28,7 @@ def _steps(net: PolicyNet, opt, n: int, discrete: bool) -> list[float]:
         opt.zero_grad()
         loss.backward()
         opt.step()
-        losses.append(float(loss))
+        losses.append(float(loss.detach()))
     return losses
 
 
@@ -52,7 +52,7 @@ def test_flat_adam_odd_sizes_agree_to_float32_rounding():
     _steps(b, FlatAdam(b.parameters(), lr=1e-3), 30, True)
     for va, vb in zip(a.parameters(), b.parameters(), strict=True):
         assert torch.allclose(va, vb, rtol=0, atol=1e-6)
-    moved = [float((p - q).abs().max()) for p, q in
+    moved = [float((p - q).abs().max().detach()) for p, q in
              zip(a.parameters(), _net(0, 5, (37, 23), True, 3).parameters(), strict=True)]
     assert min(moved) > 1e-3  # and both did train
 
