@@ -1,0 +1,156 @@
+"""Same bits: short runs whose output files must not change when the code is reorganised.
+
+The digests were recorded on main before the distillation component (issue 12) and must come
+out byte for byte after it. A change that alters an output on purpose re-records them in the
+same commit and says why: ``python tests/test_bytes.py`` prints the current digests.
+Wall-clock columns and fields (timing.csv, ``seconds``, ``wall_seconds``, ``sr_seconds``,
+``sr_wait_seconds``, ``fit_seconds``) are left out; everything else is hashed.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from sreinforce.cli import main
+
+SHORT_SR = ["--episodes", "40", "--sr-start", "10", "--sr-every", "5", "--is-start", "15",
+            "--is-stop", "40", "--sr-population", "100", "--sr-generations", "3",
+            "--sr-warm-population", "50", "--sr-warm-generations", "2", "--eval-episodes", "2",
+            "--checkpoint-every", "0", "--quiet"]
+RUNS = {
+    "reinforce": ["train", "--preset", "cartpole", "--algo", "reinforce", "--episodes", "40",
+                  "--eval-episodes", "2", "--seed", "1", "--quiet"],
+    "reinforce-value": ["train", "--preset", "cartpole", "--algo", "reinforce", "--episodes",
+                        "40", "--eval-episodes", "2", "--seed", "2", "--baseline", "value",
+                        "--normalize-returns", "--ent-coef", "0.01", "--anneal-ent",
+                        "--anneal-lr", "--lr", "3e-3", "--quiet"],
+    "s-reinforce-inline": ["train", "--preset", "demo", "--seed", "3", "--sr-sync", *SHORT_SR],
+    "s-reinforce-worker": ["train", "--preset", "demo", "--seed", "3", *SHORT_SR],
+    "s-reinforce-gaussian": ["train", "--env", "Pendulum-v1", "--algo", "s-reinforce",
+                             "--max-episode-steps", "60", "--hidden", "16", "--seed", "4",
+                             "--sr-window", "2", "--sr-sync", *SHORT_SR],
+}
+CLOCK = {"seconds", "wall_seconds", "sr_seconds", "sr_wait_seconds", "fit_seconds",
+         "finetune_seconds", "total_seconds"}
+EXPECTED = {
+    "reinforce": {
+        "metrics.csv": "a5720f63dfc94471",
+        "model.pt": "c4dc36fb3633cf3f",
+        "summary.json": "ce174c5b1c6e04f7",
+    },
+    "reinforce-value": {
+        "metrics.csv": "ed3ff737be0bcdc5",
+        "model.pt": "bdf4c8f63d0a549e",
+        "summary.json": "eb53a05ed3015723",
+    },
+    "s-reinforce-inline": {
+        "metrics.csv": "eaf246c67ac34b69",
+        "model.pt": "d37051b51f7a2ca0",
+        "summary.json": "6f87507292224abe",
+        "policy.json": "d647f4861bfb41c6",
+        "sr_fits.csv": "f8205d3551f03279",
+    },
+    "s-reinforce-worker": {
+        "metrics.csv": "eaf246c67ac34b69",
+        "model.pt": "d37051b51f7a2ca0",
+        "summary.json": "6f87507292224abe",
+        "policy.json": "d647f4861bfb41c6",
+        "sr_fits.csv": "f8205d3551f03279",
+    },
+    "s-reinforce-gaussian": {
+        "metrics.csv": "0f0377e9c49b5b85",
+        "model.pt": "909890bf5cbf9c2a",
+        "summary.json": "0f8347b1ff576e61",
+        "policy.json": "8fe3167cbdc0d8dd",
+        "sr_fits.csv": "3ce664d2b295c677",
+    },
+    "chem-s-release": {
+        "iterations.csv": "d5aeaf3d01d216d9",
+        "formulas.json": "f4ec4a65efcf5ac2",
+        "samples_after.csv": "6a8a79377d5b52c6",
+    },
+}
+
+
+def _digest(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()[:16]
+
+
+def _without_clock(obj):
+    if isinstance(obj, dict):
+        return {k: _without_clock(v) for k, v in obj.items() if k not in CLOCK}
+    if isinstance(obj, list):
+        return [_without_clock(v) for v in obj]
+    return obj
+
+
+def _csv_without_clock(path: Path) -> bytes:
+    rows = list(csv.reader(io.StringIO(path.read_text())))
+    keep = [i for i, name in enumerate(rows[0]) if name not in CLOCK]
+    return "\n".join(",".join(row[i] for i in keep) for row in rows).encode()
+
+
+def _tensors(path: Path) -> bytes:
+    state = torch.load(path, weights_only=True)
+    return b"".join(k.encode() + state[k].numpy().tobytes() for k in sorted(state))
+
+
+def run_digests(out: Path, name: str) -> dict[str, str]:
+    run_dir = out / name
+    assert main([*RUNS[name], "--out", str(run_dir)]) == 0
+    found = {"metrics.csv": _digest((run_dir / "metrics.csv").read_bytes()),
+             "model.pt": _digest(_tensors(run_dir / "model.pt")),
+             "summary.json": _digest(json.dumps(_without_clock(json.loads(
+                 (run_dir / "summary.json").read_text())), sort_keys=True).encode())}
+    for extra in ("policy.json", "sr_fits.csv"):
+        if (run_dir / extra).exists():
+            found[extra] = _digest((run_dir / extra).read_bytes())
+    if "s-reinforce" in name:  # the schedule reached the IS window: both losses are covered
+        assert (run_dir / "metrics.csv").read_text().count(",sym,") == 6
+    return found
+
+
+def chem_digests(out: Path) -> dict[str, str]:
+    """S-ReLeaSE on the shipped weights, tiny: iteration rows and formulas."""
+    from sreinforce.chem.train import ReleaseConfig, run
+
+    config = ReleaseConfig(algo="s-release", n_iterations=3, n_policy=2, n_policy_replay=4,
+                           n_to_generate=16, sr_start=1, sr_every=1, is_start=2,
+                           sr_population=20, sr_generations=2, max_tries=3, sr_sync=True)
+    run(config, out / "chem", log=lambda _: None)
+    formulas = _without_clock(json.loads((out / "chem" / "formulas.json").read_text()))
+    return {"iterations.csv": _digest(_csv_without_clock(out / "chem" / "iterations.csv")),
+            "formulas.json": _digest(json.dumps(formulas, sort_keys=True).encode()),
+            "samples_after.csv": _digest((out / "chem" / "samples_after.csv").read_bytes())}
+
+
+@pytest.mark.parametrize("name", list(RUNS))
+def test_control_runs_are_byte_identical(name, tmp_path):
+    assert run_digests(tmp_path, name) == EXPECTED[name]
+
+
+def test_worker_and_inline_digests_agree():
+    assert EXPECTED["s-reinforce-worker"] == EXPECTED["s-reinforce-inline"]
+
+
+def test_chem_s_release_is_byte_identical(tmp_path):
+    pytest.importorskip("rdkit")
+    assert chem_digests(tmp_path) == EXPECTED["chem-s-release"]
+
+
+if __name__ == "__main__":  # print the digests of the current code, to re-record them
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        digests = {name: run_digests(Path(tmp), name) for name in RUNS}
+        digests["chem-s-release"] = chem_digests(Path(tmp))
+    json.dump(digests, sys.stdout, indent=4)
+    print()
