@@ -165,7 +165,6 @@ class Config:
 
     def _check_sr(self) -> None:
         """The SR settings, checked now rather than at the first fit hundreds of episodes in."""
-        from sreinforce.algorithms.distill import regressor_params
         from sreinforce.symbolic import SymbolicRegressor
 
         for warm in (False, True):
@@ -195,6 +194,20 @@ class Config:
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=2, sort_keys=True)
+
+
+def regressor_params(config: Config, warm: bool) -> dict[str, Any]:
+    """SymbolicRegressor settings of one fit (paper names); a warm refit (sr_budget=fast) runs
+    ``sr_warm_generations`` with ``sr_warm_population``."""
+    return dict(backend=config.sr_backend,
+                population_size=config.sr_warm_population if warm else config.sr_population,
+                generations=config.sr_warm_generations if warm else config.sr_generations,
+                tournament_size=config.sr_tournament, p_crossover=config.sr_p_crossover,
+                p_subtree_mutation=config.sr_p_subtree, p_hoist_mutation=config.sr_p_hoist,
+                p_point_mutation=config.sr_p_point,
+                parsimony_coefficient=config.sr_parsimony,
+                function_set=tuple(config.sr_functions), max_length=config.sr_max_length,
+                polish=config.sr_polish)
 
 
 _CONTROL_SR = dict(sr_population=2000, sr_tournament=20, sr_p_crossover=0.7, sr_p_subtree=0.1,

@@ -6,6 +6,7 @@ import difflib
 import importlib
 import re
 import warnings
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -89,14 +90,37 @@ def check_spaces(env: gym.Env, name: str) -> None:
         f"environment '{name}' has action space {act}: only Discrete and 1-D Box are supported")
 
 
-def space_info(env: gym.Env) -> dict[str, Any]:
-    """Sizes the policies need: obs_dim, and n_actions (Discrete) or act_dim + bounds (Box)."""
+@dataclass(frozen=True)
+class Space:
+    """What the policies need to know of an env: obs_dim, and n_actions (Discrete) or act_dim
+    with the bounds (Box)."""
+
+    obs_dim: int
+    discrete: bool
+    n_actions: int | None = None
+    act_dim: int | None = None
+    low: tuple[float, ...] | None = None
+    high: tuple[float, ...] | None = None
+
+    @property
+    def n(self) -> int:
+        """The policy's output width: actions (Discrete) or action dimensions (Box)."""
+        return self.n_actions if self.discrete else self.act_dim
+
+    def to_dict(self) -> dict[str, Any]:
+        """The ``space`` record of config.json."""
+        if self.discrete:
+            return {"obs_dim": self.obs_dim, "discrete": True, "n_actions": self.n_actions}
+        return {"obs_dim": self.obs_dim, "discrete": False, "act_dim": self.act_dim,
+                "low": list(self.low), "high": list(self.high)}
+
+
+def space_info(env: gym.Env) -> Space:
+    """The env's :class:`Space` (its spaces checked by :func:`check_spaces` already)."""
     act = env.action_space
-    info: dict[str, Any] = {"obs_dim": int(env.observation_space.shape[0])}
+    obs_dim = int(env.observation_space.shape[0])
     if isinstance(act, gym.spaces.Discrete):
-        info.update(discrete=True, n_actions=int(act.n))
-    else:
-        info.update(discrete=False, act_dim=int(act.shape[0]),
-                    low=act.low.astype(np.float64).tolist(),
-                    high=act.high.astype(np.float64).tolist())
-    return info
+        return Space(obs_dim, True, n_actions=int(act.n))
+    return Space(obs_dim, False, act_dim=int(act.shape[0]),
+                 low=tuple(act.low.astype(np.float64).tolist()),
+                 high=tuple(act.high.astype(np.float64).tolist()))

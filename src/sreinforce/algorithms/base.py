@@ -56,14 +56,14 @@ class Agent:
         self.env = self._make_env()
         self.space = space_info(self.env)
         torch.manual_seed(self.config.seed)
-        n_out = self.space["n_actions"] if self.space["discrete"] else self.space["act_dim"]
-        self.net = PolicyNet(self.space["obs_dim"], tuple(self.config.hidden),
-                             self.config.activation, self.space["discrete"], n_out,
+        n_out = self.space.n
+        self.net = PolicyNet(self.space.obs_dim, tuple(self.config.hidden),
+                             self.config.activation, self.space.discrete, n_out,
                              self.config.gaussian_head)
         self.optimizer = FlatAdam(self.net.parameters(), lr=self.config.lr)
         self.value_net: ValueNet | None = None  # REINFORCE with baseline (baseline='value')
         if self.config.baseline == "value":  # made after the policy: its init is unchanged
-            self.value_net = ValueNet(self.space["obs_dim"], tuple(self.config.hidden),
+            self.value_net = ValueNet(self.space.obs_dim, tuple(self.config.hidden),
                                       self.config.activation)
             self.value_optimizer = torch.optim.Adam(self.value_net.parameters(),
                                                     lr=self.config.value_lr)
@@ -99,7 +99,7 @@ class Agent:
         return None
 
     def _act_dtype(self) -> torch.dtype:
-        return torch.int64 if self.space["discrete"] else torch.float32
+        return torch.int64 if self.space.discrete else torch.float32
 
     # --- training -------------------------------------------------------------------------
     def train_episode(self, episode: int) -> dict[str, Any]:
@@ -255,7 +255,7 @@ class Agent:
 
     def config_record(self) -> dict[str, Any]:
         return {"format_version": FORMAT_VERSION, "sreinforce_version": __version__,
-                "config": self.config.to_dict(), "space": self.space,
+                "config": self.config.to_dict(), "space": self.space.to_dict(),
                 "torch_version": torch.__version__}
 
     # --- results ----------------------------------------------------------------------------

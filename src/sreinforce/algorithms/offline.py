@@ -10,8 +10,9 @@ from typing import Any
 
 import numpy as np
 
-from sreinforce.algorithms.distill import fit_one, r2_score, regressor_params, sr_seed
 from sreinforce.algorithms.rollout import rollout
+from sreinforce.config import regressor_params
+from sreinforce.distill import fit_one, r2_score, sr_seed
 from sreinforce.policies.symbolic import SymbolicPolicy
 from sreinforce.symbolic.expression import Expression
 
@@ -41,9 +42,9 @@ def distill(agent: Any, episodes: int = 20, max_rows: int = 2000) -> tuple[Symbo
                      "complexity": expr.complexity, "formula": str(expr),
                      "seconds": result["seconds"]})
     s = agent.space
-    sym = SymbolicPolicy(exprs, s["discrete"], s["n_actions"] if s["discrete"] else s["act_dim"],
+    sym = SymbolicPolicy(exprs, s.discrete, s.n,
                          outputs=c.discrete_outputs, prob_rule=c.prob_rule, prob_eps=c.prob_eps,
-                         std_floor=c.std_floor, low=s.get("low"), high=s.get("high"))
+                         std_floor=c.std_floor, low=s.low, high=s.high)
     report = {"episodes": episodes, "rows": int(len(X)), "fits": fits,
               "symbolic_eval": agent.evaluate(greedy=False, policy=sym),
               "symbolic_eval_greedy": agent.evaluate(greedy=True, policy=sym)}

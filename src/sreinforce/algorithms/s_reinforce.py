@@ -28,9 +28,10 @@ import numpy as np
 import torch
 
 from sreinforce.algorithms.base import Agent
-from sreinforce.algorithms.distill import Fitter, r2_score, regressor_params, sr_seed
 from sreinforce.algorithms.losses import is_loss_grad
 from sreinforce.algorithms.rollout import Trajectory
+from sreinforce.config import regressor_params
+from sreinforce.distill import Fitter, r2_score, sr_seed
 from sreinforce.policies.symbolic import SymbolicPolicy, output_names
 from sreinforce.runio import CsvLog, read_json, write_json
 from sreinforce.symbolic.expression import Expression
@@ -74,8 +75,8 @@ class SReinforce(Agent):
         super().__init__(env, seed, **kwargs)
         c = self.config
         self.output_names = output_names(
-            self.space["discrete"],
-            self.space["n_actions"] if self.space["discrete"] else self.space["act_dim"],
+            self.space.discrete,
+            self.space.n,
             c.discrete_outputs)
         self.symbolic_policy: SymbolicPolicy | None = None
         self._warm: list[list[dict[str, Any]] | None] = [None] * len(self.output_names)
@@ -134,7 +135,7 @@ class SReinforce(Agent):
         """pi_theta(k|s) for each fitted output (discrete), or mu_k, sigma_k (continuous)."""
         with torch.no_grad():
             obs = torch.from_numpy(X).float()
-            if self.space["discrete"]:
+            if self.space.discrete:
                 return self.net.probs(obs).double().numpy()[:, :len(self.output_names)]
             mean, log_std = self.net(obs)
             out = torch.stack([mean, log_std.exp()], dim=2).reshape(len(X), -1)
@@ -154,9 +155,9 @@ class SReinforce(Agent):
         self.sr_fits += len(results)
         s = self.space
         self.symbolic_policy = SymbolicPolicy(
-            exprs, s["discrete"], s["n_actions"] if s["discrete"] else s["act_dim"],
+            exprs, s.discrete, s.n,
             outputs=c.discrete_outputs, prob_rule=c.prob_rule, prob_eps=c.prob_eps,
-            std_floor=c.std_floor, low=s.get("low"), high=s.get("high"))
+            std_floor=c.std_floor, low=s.low, high=s.high)
         self._log_fidelity(episode, exprs)
 
     def _log_fidelity(self, episode: int, exprs: dict[str, Expression]) -> None:
@@ -167,7 +168,7 @@ class SReinforce(Agent):
         held = np.concatenate(self._since_fit).astype(np.float64) if self._since_fit else None
         held_y = self._targets(held) if held is not None else None
         agree = None
-        if self.space["discrete"] and held is not None:
+        if self.space.discrete and held is not None:
             agree = float(np.mean(self.symbolic_policy.probs(held).argmax(1)
                                   == self._nn_probs(held).argmax(1)))
         for k, (name, expr) in enumerate(exprs.items()):

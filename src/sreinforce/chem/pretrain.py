@@ -15,12 +15,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from sreinforce.algorithms.distill import r2_score
 from sreinforce.chem.generator import GeneratorConfig, StackGRU
 from sreinforce.chem.generator import save as save_generator
 from sreinforce.chem.predictor import LogPPredictor, PredictorConfig
 from sreinforce.chem.predictor import save as save_predictor
 from sreinforce.chem.vocab import decode, pad_batch
+from sreinforce.distill import r2_score
 from sreinforce.errors import UserError
 from sreinforce.runio import write_json
 

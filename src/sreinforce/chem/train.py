@@ -23,11 +23,11 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from sreinforce.algorithms.distill import Fitter, r2_score, sr_seed
 from sreinforce.algorithms.losses import is_loss
 from sreinforce.chem.generator import StackGRU
 from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy
 from sreinforce.chem.vocab import END_ID, decode, in_alphabet, pad_ids
+from sreinforce.distill import Fitter, r2_score, sr_seed
 from sreinforce.errors import UserError
 from sreinforce.runio import CsvLog, write_json
 from sreinforce.symbolic.expression import Expression

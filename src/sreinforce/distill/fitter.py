@@ -1,7 +1,10 @@
-"""Knowledge transfer NN -> SR: the fit requests, a stateless worker, and fidelity metrics.
+"""The fits themselves: requests, a stateless worker process, and the engine seeds.
 
-A request carries everything a fit needs (X, y, seed, engine parameters, warm-start programs
-as JSON), so the result is the same whether it runs in line or in a ``spawn`` worker process.
+A request is a dict with everything one fit needs: ``X`` (n, d) float64 states, ``y`` (n,)
+targets, ``seed`` (the engine's random_state), ``params`` (SymbolicRegressor keyword
+arguments) and ``warm`` (warm-start programs as Expression JSON, or None). A fit is a pure
+function of its request, so the result is the same in line or in the worker process
+(``python -m sreinforce.distill.fitter``), and a checkpoint can store requests in flight.
 """
 
 from __future__ import annotations
@@ -17,25 +20,10 @@ from typing import Any
 
 import numpy as np
 
-from sreinforce.config import Config
 
-
-def sr_seed(seed: int, episode: int, output: int) -> int:
-    """The SR engine seed of fit (episode, output) in a run with master ``seed``."""
-    return int(np.random.SeedSequence([seed, episode, output, 7]).generate_state(1)[0] >> 1)
-
-
-def regressor_params(config: Config, warm: bool) -> dict[str, Any]:
-    """Paper-named GP settings for one fit; a warm refit (sr_budget=fast) runs fewer gens."""
-    return dict(backend=config.sr_backend,
-                population_size=config.sr_warm_population if warm else config.sr_population,
-                generations=config.sr_warm_generations if warm else config.sr_generations,
-                tournament_size=config.sr_tournament, p_crossover=config.sr_p_crossover,
-                p_subtree_mutation=config.sr_p_subtree, p_hoist_mutation=config.sr_p_hoist,
-                p_point_mutation=config.sr_p_point,
-                parsimony_coefficient=config.sr_parsimony,
-                function_set=tuple(config.sr_functions), max_length=config.sr_max_length,
-                polish=config.sr_polish)
+def sr_seed(seed: int, t: int, output: int) -> int:
+    """The SR engine seed of fit (t, output) in a run with master ``seed``."""
+    return int(np.random.SeedSequence([seed, t, output, 7]).generate_state(1)[0] >> 1)
 
 
 def fit_one(request: dict[str, Any]) -> dict[str, Any]:
@@ -54,7 +42,7 @@ def fit_one(request: dict[str, Any]) -> dict[str, Any]:
 class Fitter:
     """Runs fit requests in line (``sync``) or in one background worker process.
 
-    The worker is a fresh interpreter (``python -m sreinforce.algorithms.distill``), stateless,
+    The worker is a fresh interpreter (``python -m sreinforce.distill.fitter``), stateless,
     fed pickled requests on stdin; unlike multiprocessing's spawn it never re-imports the
     user's ``__main__``, so scripts without an ``if __name__ == "__main__"`` guard work.
     """
@@ -65,41 +53,41 @@ class Fitter:
         self._pending: dict[int, list[dict[str, Any]] | None] = {}
         self._requests: dict[int, list[dict[str, Any]]] = {}
 
-    def submit(self, episode: int, requests: list[dict[str, Any]]) -> None:
-        self._requests[episode] = requests
+    def submit(self, t: int, requests: list[dict[str, Any]]) -> None:
+        self._requests[t] = requests
         if self.sync:
-            self._pending[episode] = [fit_one(r) for r in requests]
+            self._pending[t] = [fit_one(r) for r in requests]
             return
         self.start()
         pickle.dump(requests, self._proc.stdin, protocol=pickle.HIGHEST_PROTOCOL)
         self._proc.stdin.flush()
-        self._pending[episode] = None
+        self._pending[t] = None
 
     def start(self) -> None:
-        """Start the worker now, so its imports overlap with the episodes before the first fit."""
+        """Start the worker now, so its imports overlap with the steps before the first fit."""
         if not self.sync and self._proc is None:
-            self._proc = subprocess.Popen([sys.executable, "-m", "sreinforce.algorithms.distill"],
+            self._proc = subprocess.Popen([sys.executable, "-m", "sreinforce.distill.fitter"],
                                           stdin=subprocess.PIPE, stdout=subprocess.PIPE)
 
-    def has(self, episode: int) -> bool:
-        return episode in self._pending
+    def has(self, t: int) -> bool:
+        return t in self._pending
 
-    def result(self, episode: int) -> list[dict[str, Any]]:
-        """Wait for fit ``episode`` (never 'whatever is ready'). Fits finish in order."""
-        if min(self._pending) != episode:
-            raise RuntimeError(f"fit {min(self._pending)} is still pending before {episode}")
-        done = self._pending.pop(episode)
-        self._requests.pop(episode)
-        return done if done is not None else self._read(episode)
+    def result(self, t: int) -> list[dict[str, Any]]:
+        """Wait for fit ``t`` (never 'whatever is ready'). Fits finish in order."""
+        if min(self._pending) != t:
+            raise RuntimeError(f"fit {min(self._pending)} is still pending before {t}")
+        done = self._pending.pop(t)
+        self._requests.pop(t)
+        return done if done is not None else self._read(t)
 
-    def _read(self, episode: int) -> list[dict[str, Any]]:
+    def _read(self, t: int) -> list[dict[str, Any]]:
         try:
             status, payload = pickle.load(self._proc.stdout)
         except EOFError:
             raise RuntimeError("the SR worker process died; rerun with --sr-sync to see why") \
                 from None
         if status != "ok":
-            raise RuntimeError(f"SR fit of episode {episode} failed in the worker:\n{payload}")
+            raise RuntimeError(f"SR fit {t} failed in the worker:\n{payload}")
         return payload
 
     def pending_requests(self) -> dict[int, list[dict[str, Any]]]:
@@ -109,13 +97,13 @@ class Fitter:
 
     def restore(self, requests: dict[int, list[dict[str, Any]]]) -> None:
         """Submit again the fits a checkpoint had in flight (same requests, same results)."""
-        for episode in sorted(requests):
-            self.submit(episode, requests[episode])
+        for t in sorted(requests):
+            self.submit(t, requests[t])
 
     def restore_results(self, results: dict[int, list[dict[str, Any]]]) -> None:
         """Fits a checkpoint holds as finished results (the older checkpoint form)."""
-        for episode, done in results.items():
-            self._pending[episode], self._requests[episode] = done, []
+        for t, done in results.items():
+            self._pending[t], self._requests[t] = done, []
 
     def close(self) -> None:
         if self._proc is not None:
@@ -131,7 +119,7 @@ def _worker_main() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C: the parent checkpoints, then closes us
     out = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)
-    import pyoperon  # noqa: F401  - pay the imports while the parent trains its first episodes
+    import pyoperon  # noqa: F401  - pay the imports while the parent trains its first steps
 
     import sreinforce.symbolic.regressor  # noqa: F401
     while True:
@@ -145,17 +133,6 @@ def _worker_main() -> None:
             reply = ("error", traceback.format_exc())
         pickle.dump(reply, out, protocol=pickle.HIGHEST_PROTOCOL)
         out.flush()
-
-
-def r2_score(y: np.ndarray, pred: np.ndarray) -> float:
-    """Coefficient of determination; non-finite predictions count as failures (-inf)."""
-    if not np.isfinite(pred).all():
-        return float("-inf")
-    ss_res = float(np.sum((y - pred) ** 2))
-    ss_tot = float(np.sum((y - y.mean()) ** 2))
-    if ss_tot == 0.0:
-        return 1.0 if ss_res == 0.0 else 0.0
-    return 1.0 - ss_res / ss_tot
 
 
 if __name__ == "__main__":

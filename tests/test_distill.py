@@ -1,0 +1,126 @@
+"""The distillation component: schedule, requests, install at t + every, fidelity, checkpoints."""
+
+import io
+
+import numpy as np
+import pytest
+import torch
+
+from sreinforce.distill import Distiller, Schedule, r2_score
+from sreinforce.errors import UserError
+from sreinforce.runio import CsvLog, read_csv
+
+PARAMS = dict(backend="operon", population_size=60, generations=4, max_length=10,
+              function_set=("add", "sub", "mul"))
+
+
+def test_table1_schedule_gives_161_fits_and_131_formula_episodes():
+    s = Schedule(fit_start=400, every=10, sample_start=500, sample_stop=1800)
+    assert s.fits(2000) == list(range(400, 2001, 10)) and len(s.fits(2000)) == 161
+    assert s.formula_samples(2000) == list(range(500, 1801, 10))
+    assert len(s.formula_samples(2000)) == 131
+    assert not s.fits_at(405) and s.fits_at(410) and not s.samples_from_formula_at(1810)
+    # a formula exists only from the first fit + every on
+    assert Schedule(400, 10, sample_start=400).formula_samples(430) == [410, 420, 430]
+    assert Schedule(400, 10).formula_samples(2000) == []  # distillation only
+
+
+def test_open_ended_and_bounded_windows():
+    s = Schedule(fit_start=5, every=5, sample_start=11)  # S-ReLeaSE's: no end
+    assert s.fits(30) == [5, 10, 15, 20, 25, 30]
+    assert s.formula_samples(30) == [15, 20, 25, 30]
+    bounded = Schedule(fit_start=3, every=2, fit_stop=7)
+    assert bounded.fits(20) == [4, 6] and bounded.first_fit == 4
+    assert Schedule(fit_start=7, every=5, fit_stop=9, sample_start=1).formula_samples(50) == []
+    for bad in (dict(fit_start=1, every=0), dict(fit_start=0, every=1),
+                dict(fit_start=5, every=1, fit_stop=4),
+                dict(fit_start=1, every=1, sample_start=5, sample_stop=3)):
+        with pytest.raises(UserError):
+            Schedule(**bad)
+
+
+def teacher(X):
+    """Two outputs, both linear in the state, so a tiny GP fits them well."""
+    return np.stack([0.5 + 0.1 * X[:, 0], 0.2 - 0.3 * X[:, 1]], axis=1)
+
+
+def states(t):
+    return np.random.default_rng(t).normal(size=(30, 2))
+
+
+def make(sync=True, **kw):
+    return Distiller(Schedule(fit_start=2, every=2, sample_start=4), ["y0", "y1"],
+                     lambda warm: dict(PARAMS, generations=2 if warm else 4), seed=5,
+                     policy_factory=lambda exprs: dict(exprs), targets=teacher, sync=sync,
+                     warm_start=True, clock="episode", **kw)
+
+
+def drive(d, steps, start=1):
+    """A learner's loop: install what is due, observe, fit on schedule. Returns installs."""
+    installed = []
+    for t in range(start, steps + 1):
+        if d.install_due(t):
+            installed.append(t)
+        d.observe(states(t))
+        if d.schedule.fits_at(t):
+            d.fit(t)
+    return installed
+
+
+def test_fits_install_at_t_plus_every_with_caller_metrics(tmp_path):
+    seen = []
+
+    def metrics(fit):
+        seen.append((fit.t, None if fit.held is None else len(fit.held)))
+        return {"n_states": len(fit.X)}
+
+    d = make(metrics=metrics, metric_columns=("n_states",))
+    d.log = CsvLog(tmp_path / "fits.csv", d.fidelity_columns())
+    assert drive(d, 9) == [4, 6, 8]
+    d.finish(9)  # the fit of 8 would be installed at 10: dropped
+    d.log.close()
+    assert seen == [(2, 30), (4, 30), (6, 30)]  # held out: the one step between fit and use
+    rows = read_csv(tmp_path / "fits.csv")
+    assert [(r["episode"], r["output"]) for r in rows] == [
+        (e, o) for e in ("2", "4", "6") for o in ("y0", "y1")]
+    assert all(r["n_states"] == "30" for r in rows)
+    assert min(float(r["r2_train"]) for r in rows) > 0.99
+    assert min(float(r["r2_heldout"]) for r in rows) > 0.99
+    assert d.fitted == 6 and set(d.policy) == {"y0", "y1"} and d.seconds > 0
+    X = states(99)
+    assert r2_score(teacher(X)[:, 1], d.policy["y1"].evaluate(X)) > 0.99
+
+
+def test_worker_equals_in_line_and_a_checkpoint_with_a_fit_in_flight_resumes(tmp_path):
+    inline = make(sync=True)
+    drive(inline, 12)
+    inline.finish(12)
+    worker = make(sync=False)
+    drive(worker, 7)  # fit 6 is in flight
+    buf = io.BytesIO()
+    torch.save(worker.state_dict(), buf)
+    worker.finish(None)
+    buf.seek(0)
+    resumed = make(sync=False)
+    resumed.load_state_dict(torch.load(buf, weights_only=True))
+    drive(resumed, 12, start=8)
+    resumed.finish(12)
+    assert resumed.fitted == inline.fitted == 12
+    assert {k: str(e) for k, e in resumed.expressions.items()} == \
+        {k: str(e) for k, e in inline.expressions.items()}
+
+
+def test_explicit_data_list_factory_and_history():
+    """S-ReLeaSE's use: its own states and targets, no warm start, a per-fit history."""
+    d = Distiller(Schedule(fit_start=1, every=1), ["a", "b"], lambda warm: PARAMS, seed=0,
+                  policy_factory=lambda exprs: list(exprs.values()), sync=True,
+                  metrics=lambda fit: {"r2_median": float(np.median(fit.r2_train))},
+                  clock="iteration", keep_history=True)
+    for t in (1, 2):
+        X = states(t)
+        d.fit(t, X, teacher(X), info={"rows": len(X)})
+    d.finish()  # None: every pending fit, in order
+    assert [h["iteration"] for h in d.history] == [1, 2]
+    assert all(h["rows"] == 30 and h["r2_median"] > 0.99 and len(h["formulas"]) == 2
+               for h in d.history)
+    assert isinstance(d.policy, list) and len(d.policy) == 2
