@@ -23,6 +23,9 @@ def test_table1_schedule_gives_161_fits_and_131_formula_episodes():
     # a formula exists only from the first fit + every on
     assert Schedule(400, 10, sample_start=400).formula_samples(430) == [410, 420, 430]
     assert Schedule(400, 10).formula_samples(2000) == []  # distillation only
+    # a formula set by hand is used inside the window before any fit
+    early = Schedule(400, 10, sample_start=400)
+    assert early.in_formula_window(400) and not early.samples_from_formula_at(400)
 
 
 def test_open_ended_and_bounded_windows():

@@ -6,9 +6,10 @@ import pytest
 import torch
 from helpers import RandomPolicy
 
+from sreinforce.algorithms.formulas import schedule
 from sreinforce.algorithms.losses import is_weights
 from sreinforce.algorithms.rollout import evaluate
-from sreinforce.algorithms.s_reinforce import SReinforce, fit_episodes, is_episodes
+from sreinforce.algorithms.s_reinforce import SReinforce
 from sreinforce.config import from_preset
 from sreinforce.policies.symbolic import SymbolicPolicy
 from sreinforce.runio import read_csv
@@ -16,10 +17,15 @@ from sreinforce.runio import read_csv
 SMALL_SR = dict(sr_population=200, sr_generations=5, sr_warm_generations=2, sr_warm_population=100)
 
 
+def is_episodes(c):
+    return schedule(c).formula_samples(c.episodes)
+
+
 def test_paper_schedule_lists():
     c = from_preset("cartpole", algo="s-reinforce")
     assert is_episodes(c) == list(range(500, 1801, 10)) and len(is_episodes(c)) == 131
-    assert fit_episodes(c) == list(range(400, 2001, 10)) and len(fit_episodes(c)) == 161
+    fits = schedule(c).fits(c.episodes)
+    assert fits == list(range(400, 2001, 10)) and len(fits) == 161
     assert is_episodes(c.replace(use_is=False)) == []
     # IS cannot start before a formula exists: the first fit is used 10 episodes later
     assert is_episodes(c.replace(is_start=400))[0] == 410

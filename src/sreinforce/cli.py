@@ -84,9 +84,21 @@ def _default_out(config: Config) -> Path:
     return out
 
 
+def _callbacks(args: argparse.Namespace) -> list:
+    """``--eval-freq N [--n-eval-episodes K] [--stop-at-return R]``: an EvalCallback."""
+    from sreinforce.algorithms.callbacks import EvalCallback
+
+    freq = getattr(args, "eval_freq", 0)
+    if not freq:
+        if getattr(args, "stop_at_return", None) is not None:
+            raise UserError("--stop-at-return needs --eval-freq N")
+        return []
+    return [EvalCallback(freq, episodes=args.n_eval_episodes, stop_at=args.stop_at_return)]
+
+
 def cmd_resume(args: argparse.Namespace) -> int:
-    from sreinforce.algorithms import registry
-    from sreinforce.algorithms.base import load_config
+    from sreinforce.algorithms import resume
+    from sreinforce.algorithms.rundir import load_config
     from sreinforce.runio import write_json
 
     run_dir = Path(args.resume)
@@ -101,9 +113,10 @@ def cmd_resume(args: argparse.Namespace) -> int:
     if diffs:
         raise UserError("--resume continues with the run's own config.json; only --episodes may "
                         "change, these differ: " + "; ".join(diffs))
-    agent = registry()[config.algo].resume(run_dir, episodes=vars(args).get("episodes"))
+    callbacks = _callbacks(args)
+    agent = resume(run_dir, episodes=vars(args).get("episodes"))
     if agent.remaining() > 0:
-        agent.learn(agent.remaining(), out=run_dir, progress=not args.quiet)
+        agent.learn(agent.remaining(), out=run_dir, progress=not args.quiet, callback=callbacks)
     else:
         write_json(run_dir / "summary.json", agent.summary())
     _print_summary(run_dir)
@@ -111,17 +124,16 @@ def cmd_resume(args: argparse.Namespace) -> int:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from sreinforce.algorithms import registry
+    from sreinforce.algorithms import agent_class
 
     if getattr(args, "resume", None):
         return cmd_resume(args)
     config = resolve_config(args)
-    agents = registry()
-    if config.algo not in agents:
-        raise UserError(f"algo '{config.algo}' is not available in this build")
+    cls = agent_class(config.algo)
+    callbacks = _callbacks(args)
     out = Path(args.out) if args.out else _default_out(config)
-    agent = agents[config.algo](config=config)
-    agent.learn(out=out, progress=not args.quiet, force=args.force)
+    agent = cls(config=config)
+    agent.learn(out=out, progress=not args.quiet, force=args.force, callback=callbacks)
     _print_summary(out)
     return 0
 
@@ -151,9 +163,9 @@ def cmd_presets(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    from sreinforce.algorithms.base import Agent
+    from sreinforce.algorithms import load
 
-    agent = Agent.load(args.run_dir)
+    agent = load(args.run_dir)
     policy = (_symbolic_file(args.run_dir, "policy.json") if args.policy == "symbolic"
               else agent.policy("nn"))
     result = agent.evaluate(args.episodes, greedy=args.greedy, policy=policy, seed=args.seed)
@@ -164,12 +176,6 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         print(f"{args.policy} ({mode}): {result['mean']:.2f} +- {result['std']:.2f} over "
               f"{result['episodes']} episodes")
     return 0
-
-
-def _load(run_dir: str):
-    from sreinforce.algorithms.base import Agent
-
-    return Agent.load(run_dir)
 
 
 def _symbolic_file(run_dir: str, name: str):
@@ -210,12 +216,13 @@ def cmd_play(args: argparse.Namespace) -> int:
     import imageio.v2 as imageio
     import numpy as np
 
+    from sreinforce.algorithms import load
     from sreinforce.algorithms.rollout import rollout
 
-    agent = _load(args.run_dir)
+    agent = load(args.run_dir)
     policy = (_symbolic_file(args.run_dir, "policy.json") if args.policy == "symbolic"
               else agent.policy("nn"))
-    env = agent._make_env(render_mode="rgb_array")
+    env = agent.make_env(render_mode="rgb_array")
     frames = []
 
     class _Recorder:
@@ -236,11 +243,11 @@ def cmd_play(args: argparse.Namespace) -> int:
 
 
 def cmd_distill(args: argparse.Namespace) -> int:
+    from sreinforce.algorithms import load
     from sreinforce.algorithms.offline import distill
-    from sreinforce.algorithms.s_reinforce import SReinforce
     from sreinforce.runio import write_json
 
-    agent = SReinforce.load(args.run_dir)
+    agent = load(args.run_dir)
     policy, report = distill(agent, episodes=args.episodes)
     write_json(Path(args.run_dir) / "policy_distilled.json", policy.to_json())
     write_json(Path(args.run_dir) / "distill.json", report)
@@ -268,6 +275,14 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("--resume", metavar="DIR", default=None,
                            help="continue DIR from its last checkpoint (--episodes may extend it)")
         p.add_argument("--quiet", action="store_true", help="no progress bar")
+        p.add_argument("--eval-freq", type=int, default=0, metavar="N",
+                       help="every N episodes, evaluate on fresh validation episodes and keep "
+                            "best_model.pt / best_policy.json (EvalCallback; 0 = off)")
+        p.add_argument("--n-eval-episodes", type=int, default=10, metavar="K",
+                       help="validation episodes per --eval-freq evaluation")
+        p.add_argument("--stop-at-return", type=float, default=None, metavar="R",
+                       help="stop training (exit 0, run finished) once the network's "
+                            "validation mean reaches R (needs --eval-freq)")
         add_config_flags(p)
         p.set_defaults(func=func)
 

@@ -8,12 +8,7 @@ REINFORCE uses the defaults; S-REINFORCE (s_reinforce.py) overrides them with Al
 
 from __future__ import annotations
 
-import os
-import signal
-import sys
-import threading
 import time
-from collections import deque
 from pathlib import Path
 from typing import Any
 
@@ -21,24 +16,34 @@ import numpy as np
 import torch
 
 from sreinforce import __version__
+from sreinforce.algorithms.callbacks import (
+    Callback,
+    Checkpoints,
+    CsvLogs,
+    Progress,
+    SideOutput,
+    StopOnSigint,
+    TensorBoard,
+    user_callbacks,
+)
 from sreinforce.algorithms.losses import mc_loss_grad, normalize, returns_to_go
 from sreinforce.algorithms.optim import FlatAdam
-from sreinforce.algorithms.rollout import Trajectory, episode_rng, episode_seed, evaluate, rollout
+from sreinforce.algorithms.rollout import (
+    EVAL_SEED_BASE,
+    Trajectory,
+    episode_rng,
+    episode_seed,
+    evaluate,
+    rollout,
+)
+from sreinforce.algorithms.rundir import CHECKPOINT, RunDir
 from sreinforce.config import Config, from_preset
 from sreinforce.envs import make_env, space_info
-from sreinforce.errors import Interrupted, UserError
+from sreinforce.errors import UserError
 from sreinforce.policies.nn import PolicyNet, ValueNet
-from sreinforce.runio import (
-    FORMAT_VERSION,
-    METRICS_COLUMNS,
-    TIMING_COLUMNS,
-    CsvLog,
-    read_json,
-    write_json,
-)
+from sreinforce.runio import FORMAT_VERSION
 
 FINAL_WINDOW = 50  # final_return = mean of the last 50 training returns
-CHECKPOINT = "checkpoint.pt"
 
 
 class Agent:
@@ -53,12 +58,11 @@ class Agent:
             config = Config(env=env, seed=seed, algo=self.algo, **kwargs)
         self.config = config.replace(algo=self.algo).validate()
         torch.set_num_threads(self.config.torch_threads)
-        self.env = self._make_env()
+        self.env = self.make_env()
         self.space = space_info(self.env)
         torch.manual_seed(self.config.seed)
-        n_out = self.space.n
         self.net = PolicyNet(self.space.obs_dim, tuple(self.config.hidden),
-                             self.config.activation, self.space.discrete, n_out,
+                             self.config.activation, self.space.discrete, self.space.n,
                              self.config.gaussian_head)
         self.optimizer = FlatAdam(self.net.parameters(), lr=self.config.lr)
         self.value_net: ValueNet | None = None  # REINFORCE with baseline (baseline='value')
@@ -70,15 +74,16 @@ class Agent:
         self.episode = 0
         self.returns: list[float] = []
         self.wall_seconds = 0.0
-        self.sr_wait_seconds = 0.0  # time this episode spent waiting on SR (S-REINFORCE)
-        self._run_dir: Path | None = None  # the run directory this agent trains into
+        self.run_dir: Path | None = None  # the run directory this agent trains (or trained) into
+        self._run: RunDir | None = None  # that directory with its open logs, during learn
 
     # --- construction -----------------------------------------------------------------
     @classmethod
     def from_preset(cls, name: str, **overrides: Any) -> Agent:
         return cls(config=from_preset(name, algo=cls.algo, **overrides))
 
-    def _make_env(self, render_mode: str | None = None):
+    def make_env(self, render_mode: str | None = None):
+        """A fresh env of this run's config (id, kwargs, step limit)."""
         c = self.config
         kwargs = dict(c.env_kwargs)
         if c.max_episode_steps:
@@ -98,6 +103,10 @@ class Agent:
     def _after_update(self, episode: int, traj: Trajectory) -> None:
         return None
 
+    def _sr_seconds(self) -> float:
+        """Seconds the episode spent on symbolic regression in the loop (S-REINFORCE)."""
+        return 0.0
+
     def _act_dtype(self) -> torch.dtype:
         return torch.int64 if self.space.discrete else torch.float32
 
@@ -107,6 +116,7 @@ class Agent:
         c = self.config
         t0 = time.perf_counter()
         sampler, policy = self._sampler(episode)
+        t_roll = time.perf_counter()
         traj = rollout(self.env, policy, episode_seed(c.seed, episode),
                        episode_rng(c.seed, episode), where=f"training episode {episode}")
         t1 = time.perf_counter()
@@ -133,13 +143,12 @@ class Agent:
         t2 = time.perf_counter()
         self._after_update(episode, traj)
         t3 = time.perf_counter()
-        sr_wait, self.sr_wait_seconds = self.sr_wait_seconds, 0.0
         row = {"episode": episode, "return": traj.ret, "length": traj.length,
                "loss": float(loss.item()), "sampler": sampler, **stats}
         timing = {"episode": episode, "wall_seconds": t3 - t0,
                   "steps_per_second": traj.length / max(t3 - t0, 1e-9),
-                  "rollout_seconds": t1 - t0, "update_seconds": t2 - t1,
-                  "sr_wait_seconds": sr_wait}
+                  "rollout_seconds": t1 - t_roll, "update_seconds": t2 - t1,
+                  "sr_wait_seconds": self._sr_seconds()}
         return {"row": row, "timing": timing}
 
     def _value_update(self, obs: torch.Tensor, g: np.ndarray, traj: Trajectory | None = None
@@ -162,96 +171,82 @@ class Agent:
         return g - v
 
     def learn(self, episodes: int | None = None, out: str | Path | None = None,
-              progress: bool = True, force: bool = False) -> Agent:
+              progress: bool = True, force: bool = False,
+              callback: Callback | list[Callback] | None = None) -> Agent:
         """Train ``episodes`` more episodes (default: the config's); write a run dir to ``out``.
 
         With ``out``, a checkpoint is written every ``checkpoint_every`` episodes and at the
         end; Ctrl-C stops after the current episode, checkpoints and raises ``Interrupted``.
+        ``callback(agent, row)`` runs after every episode; returning False stops training
+        cleanly, as if the call had finished (callbacks.py).
         """
         n = self.config.episodes if episodes is None else int(episodes)
         if n <= 0:
             raise UserError(f"episodes must be > 0, got {n}")
-        out_dir = Path(out) if out is not None else None
-        logs: dict[str, CsvLog] = {}
-        if out_dir is not None:
-            self._prepare_out(out_dir, force)
-            logs = {"metrics.csv": CsvLog(out_dir / "metrics.csv", METRICS_COLUMNS),
-                    "timing.csv": CsvLog(out_dir / "timing.csv", TIMING_COLUMNS),
-                    **self._open_logs(out_dir)}
-        tb = _tensorboard(out_dir) if out_dir is not None and self.config.tensorboard else None
-        start = time.perf_counter()
         first, last = self.episode + 1, self.episode + n
-        window: deque[float] = deque(maxlen=FINAL_WINDOW)
-        window.extend(self.returns[-FINAL_WINDOW:])
-        every = self.config.checkpoint_every
+        hooks = user_callbacks(callback)
+        run = self._open_run(Path(out), force) if out is not None else None
+        outputs: list[SideOutput] = []
+        start = time.perf_counter()
         try:
-            with _Progress(n, enabled=progress) as bar, _StopOnSigint(out_dir) as sigint:
-                for episode in range(first, last + 1):
-                    try:
-                        result = self.train_episode(episode)
-                    except UserError as exc:
-                        if out_dir is None:
-                            raise
-                        self.checkpoint(out_dir, logs)
-                        raise UserError(f"{exc}; checkpoint of episode {self.episode} saved, "
-                                        f"resume with: sreinforce train --resume {out_dir}"
-                                        ) from None
-                    self.episode = episode
-                    self.returns.append(result["row"]["return"])
-                    window.append(result["row"]["return"])
-                    if logs:
-                        logs["metrics.csv"].write(result["row"])
-                        logs["timing.csv"].write(result["timing"])
-                    if tb is not None:
-                        for key, value in result["row"].items():
-                            if key not in ("episode", "sampler") and value is not None:
-                                tb.add_scalar(f"train/{key}", value, episode)
-                    bar.update(episode, sum(window) / len(window),
-                               result["timing"]["steps_per_second"])
-                    if sigint.stop:
-                        self.checkpoint(out_dir, logs)
-                        raise Interrupted(f"interrupted after episode {episode}; resume with: "
-                                          f"sreinforce train --resume {out_dir}")
-                    if out_dir is not None and every and episode % every == 0 and episode < last:
-                        self.checkpoint(out_dir, logs)
+            if run is not None:
+                outputs.append(CsvLogs(run.logs))
+                if self.config.tensorboard:
+                    outputs.append(TensorBoard(run.path))
+            outputs += [Progress(n, self.returns, FINAL_WINDOW, progress), *hooks]
+            if run is not None:
+                outputs += [StopOnSigint(run.path),
+                            Checkpoints(self.config.checkpoint_every, last)]
+            for episode in range(first, last + 1):
+                result = self._train_or_checkpoint(episode)
+                self.episode = episode
+                self.returns.append(result["row"]["return"])
+                if not all(o.step(self, result) is not False for o in outputs):
+                    break  # a callback asked to stop: finish as a completed call
             self._finish_training()
             self.wall_seconds += time.perf_counter() - start
-            if out_dir is not None:
-                self.save(out_dir, logs)
+            if run is not None:
+                self.save(run.path)
         finally:
-            for log in logs.values():
-                log.close()
-            if tb is not None:
-                tb.close()
+            for o in outputs:
+                o.close()
+            if run is not None:
+                run.close_logs()
             self._close_logs()
-        if out_dir is not None:
-            write_json(out_dir / "summary.json", self.summary())
+        if run is not None:
+            run.write_summary(self.summary())
         return self
+
+    def _train_or_checkpoint(self, episode: int) -> dict[str, Any]:
+        """One episode; an env error (UserError) in a run directory checkpoints first."""
+        try:
+            return self.train_episode(episode)
+        except UserError as exc:
+            if self._run is None:
+                raise
+            self.checkpoint()
+            raise UserError(f"{exc}; checkpoint of episode {self.episode} saved, "
+                            f"resume with: sreinforce train --resume {self._run.path}") from None
+
+    def _open_run(self, out_dir: Path, force: bool) -> RunDir:
+        """The run directory for this call, guarded and with its logs open."""
+        own = self.run_dir is not None and self.run_dir.resolve() == out_dir.resolve()
+        run = RunDir(out_dir)
+        run.prepare(self.config_record(), own, force)
+        run.open_logs()
+        self.run_dir, self._run = out_dir, run
+        self._open_logs(run)
+        return run
 
     def _finish_training(self) -> None:
         return None
 
-    def _open_logs(self, out_dir: Path) -> dict[str, CsvLog]:
-        return {}
+    def _open_logs(self, run: RunDir) -> None:
+        """Open the algorithm's own logs in ``run`` (``run.open_log``)."""
+        return None
 
     def _close_logs(self) -> None:
         return None
-
-    def _prepare_out(self, out_dir: Path, force: bool) -> None:
-        """A fresh directory, or this agent's own run continuing; never overwrite another run."""
-        config_path = out_dir / "config.json"
-        own = self._run_dir is not None and self._run_dir.resolve() == out_dir.resolve()
-        if config_path.exists() and not own and not force:
-            raise UserError(f"'{out_dir}' already holds a run: pass --force to overwrite it "
-                            "or choose another --out")
-        out_dir.mkdir(parents=True, exist_ok=True)
-        if not own:
-            for name in ("metrics.csv", "timing.csv", "summary.json", "sr_fits.csv",
-                         CHECKPOINT, "policy.json"):
-                (out_dir / name).unlink(missing_ok=True)
-        self._run_dir = out_dir
-        (out_dir / "summary.json").unlink(missing_ok=True)
-        write_json(config_path, self.config_record())
 
     def config_record(self) -> dict[str, Any]:
         return {"format_version": FORMAT_VERSION, "sreinforce_version": __version__,
@@ -265,12 +260,17 @@ class Agent:
             raise UserError(f"this run has no '{kind}' policy (it was trained with {self.algo})")
         return self.net.numpy_policy()
 
+    def policies(self) -> dict[str, Any]:
+        """Every policy the agent has now, by kind (what EvalCallback evaluates)."""
+        return {"nn": self.policy("nn")}
+
     def evaluate(self, episodes: int | None = None, greedy: bool = False,
-                 policy: Any = None, seed: int | None = None) -> dict[str, Any]:
-        """Mean/std return over fresh episodes (env seeds 10000+i), sampling or greedy."""
+                 policy: Any = None, seed: int | None = None,
+                 seed_base: int = EVAL_SEED_BASE) -> dict[str, Any]:
+        """Mean/std return over fresh episodes (env seeds seed_base+i), sampling or greedy."""
         n = self.config.eval_episodes if episodes is None else episodes
         return evaluate(self.env, policy or self.policy("nn"), n, greedy,
-                        seed=self.config.seed if seed is None else seed)
+                        seed=self.config.seed if seed is None else seed, seed_base=seed_base)
 
     def summary(self) -> dict[str, Any]:
         c = self.config
@@ -290,14 +290,19 @@ class Agent:
             return policy.greedy(np.asarray(obs))
         return policy.sample(np.asarray(obs), rng or np.random.default_rng())[0]
 
+    def weights(self) -> dict[str, torch.Tensor]:
+        """The policy network's state_dict as standalone tensors (the parameters are views of
+        FlatAdam's buffer)."""
+        return {k: v.clone() for k, v in self.net.state_dict().items()}
+
     # --- persistence ----------------------------------------------------------------------
     def state(self) -> dict[str, Any]:
         """Everything the next episode depends on (episode randomness derives from the seed)."""
-        return {"net": _weights(self.net), "optimizer": self.optimizer.state_dict(),
+        return {"net": self.weights(), "optimizer": self.optimizer.state_dict(),
                 "episode": self.episode,
                 "returns": torch.tensor(self.returns, dtype=torch.float64),
                 "wall_seconds": self.wall_seconds, "extra": self._extra_state(),
-                **({"value_net": _weights(self.value_net),
+                **({"value_net": {k: v.clone() for k, v in self.value_net.state_dict().items()},
                     "value_optimizer": self.value_optimizer.state_dict()}
                    if self.value_net is not None else {})}
 
@@ -318,59 +323,58 @@ class Agent:
     def _restore_extra(self, extra: dict[str, Any]) -> None:
         return None
 
-    def checkpoint(self, out_dir: str | Path, logs: dict[str, CsvLog] | None = None) -> None:
-        """Write ``checkpoint.pt`` atomically, with the byte size of every log it matches."""
-        out_dir = Path(out_dir)
-        state = self.state()
-        state["csv_bytes"] = {name: log.size() for name, log in (logs or {}).items()}
-        tmp = out_dir / f".{CHECKPOINT}.tmp"
-        with open(tmp, "wb") as f:
-            torch.save(state, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, out_dir / CHECKPOINT)
+    def _files(self, out_dir: str | Path | None) -> RunDir:
+        """The open run (with its logs) when ``out_dir`` is it or None, else a bare RunDir."""
+        run = self._run
+        if run is not None and (out_dir is None or Path(out_dir).resolve() == run.path.resolve()):
+            return run
+        if out_dir is None:
+            raise UserError("no run directory: pass one, or learn(out=...) first")
+        return RunDir(out_dir)
 
-    def save(self, out_dir: str | Path, logs: dict[str, CsvLog] | None = None) -> None:
+    def checkpoint(self, out_dir: str | Path | None = None) -> None:
+        """Write ``checkpoint.pt`` atomically (default: into the run being trained), with the
+        byte size of every log it matches."""
+        self._files(out_dir).write_checkpoint(self.state())
+
+    def save(self, out_dir: str | Path | None = None) -> None:
         """config.json, model.pt (the state_dict) and a final checkpoint."""
-        out_dir = Path(out_dir)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        write_json(out_dir / "config.json", self.config_record())
-        tmp = out_dir / ".model.pt.tmp"
-        torch.save(_weights(self.net), tmp)
-        tmp.replace(out_dir / "model.pt")
-        self.checkpoint(out_dir, logs)
+        files = self._files(out_dir)
+        files.write_model(self.weights(), self.config_record())
+        files.write_checkpoint(self.state())
 
     @classmethod
     def load(cls, run_dir: str | Path) -> Agent:
-        """Load a run directory: config, weights, optimizer, episode counter, formulas."""
-        run_dir = Path(run_dir)
-        config = load_config(run_dir)
-        if cls is Agent or cls.algo != config.algo:
-            from sreinforce.algorithms import registry
-            cls = registry()[config.algo]
+        """Load a run directory of this algorithm: config, weights, optimizer, episode counter,
+        formulas. ``sreinforce.algorithms.load`` picks the class from the run's config."""
+        run = RunDir(run_dir)
+        config = run.read_config()
+        if config.algo != cls.algo:
+            raise UserError(f"'{run_dir}' holds a {config.algo} run, not {cls.algo}: load it "
+                            "with sreinforce.algorithms.load")
         agent = cls(config=config)
-        state = read_checkpoint(run_dir)
+        state = run.read_checkpoint()
         if state is not None:
             try:
                 agent._restore(state)
             except (KeyError, TypeError, AttributeError, ValueError, RuntimeError) as exc:
-                raise UserError(f"'{run_dir / CHECKPOINT}' does not fit this run or this "
+                raise UserError(f"'{run.path / CHECKPOINT}' does not fit this run or this "
                                 f"sreinforce ({type(exc).__name__}: "
                                 f"{str(exc).strip().splitlines()[0]})") from None
-        elif (run_dir / "model.pt").exists():
-            agent.net.load_state_dict(torch.load(run_dir / "model.pt", weights_only=True))
+        elif (run.path / "model.pt").exists():
+            agent.net.load_state_dict(torch.load(run.path / "model.pt", weights_only=True))
         else:
             raise UserError(f"'{run_dir}' has no checkpoint.pt or model.pt to load")
-        agent._load_extra(run_dir)
-        agent._run_dir = run_dir
+        agent._load_extra(run.path)
+        agent.run_dir = run.path
         return agent
 
     @classmethod
     def resume(cls, run_dir: str | Path, episodes: int | None = None) -> Agent:
         """Load the last checkpoint and cut the logs back to it; ``episodes`` may extend the
         run's total. Then ``learn(out=run_dir)`` continues exactly where it stopped."""
-        run_dir = Path(run_dir)
-        state = read_checkpoint(run_dir)
+        run = RunDir(run_dir)
+        state = run.read_checkpoint()
         if state is None:
             raise UserError(f"'{run_dir}' has no checkpoint to resume from")
         agent = cls.load(run_dir)
@@ -384,14 +388,7 @@ class Agent:
                 raise UserError(f"--episodes {episodes} is below the {agent.episode} episodes "
                                 "already trained")
             agent.config = agent.config.replace(episodes=episodes)
-        for name, size in state["csv_bytes"].items():
-            path = run_dir / name
-            if path.exists() and path.stat().st_size >= size:
-                with open(path, "r+b") as f:
-                    f.truncate(size)
-            elif size:
-                raise UserError(f"'{path}' is shorter than its checkpoint: the run is corrupt")
-        (run_dir / "summary.json").unlink(missing_ok=True)
+        run.truncate_logs(state)
         return agent
 
     def remaining(self) -> int:
@@ -399,11 +396,6 @@ class Agent:
 
     def _load_extra(self, run_dir: Path) -> None:
         return None
-
-
-def _weights(net: torch.nn.Module) -> dict[str, torch.Tensor]:
-    """The state_dict as standalone tensors (the parameters are views of FlatAdam's buffer)."""
-    return {k: v.clone() for k, v in net.state_dict().items()}
 
 
 def learning_rate(config: Config, episode: int) -> float:
@@ -419,87 +411,3 @@ def entropy_coef(config: Config, episode: int) -> float:
     if not config.anneal_ent:
         return config.ent_coef
     return config.ent_coef * max(0.0, 1.0 - (episode - 1) / config.episodes)
-
-
-def _tensorboard(out_dir: Path) -> Any:
-    try:
-        from torch.utils.tensorboard import SummaryWriter
-    except ImportError:
-        raise UserError("--tensorboard needs the tensorboard package: "
-                        "pip install sreinforce[tensorboard]") from None
-    return SummaryWriter(log_dir=str(out_dir / "tensorboard"))
-
-
-def read_checkpoint(run_dir: Path) -> dict[str, Any] | None:
-    path = Path(run_dir) / CHECKPOINT
-    if not path.exists():
-        return None
-    try:
-        return torch.load(path, weights_only=True)
-    except Exception as exc:  # torch raises many types for a damaged file
-        raise UserError(f"'{path}' is corrupt ({type(exc).__name__}): delete it to start "
-                        "over") from None
-
-
-class _StopOnSigint:
-    """While training into a run directory, Ctrl-C sets ``stop`` instead of raising, so the
-    loop can finish the episode and checkpoint a consistent state."""
-
-    def __init__(self, out_dir: Path | None) -> None:
-        self.active = out_dir is not None and threading.current_thread() is threading.main_thread()
-        self.stop = False
-
-    def __enter__(self) -> _StopOnSigint:
-        if self.active:
-            self._old = signal.signal(signal.SIGINT, self._handle)
-        return self
-
-    def _handle(self, signum: int, frame: Any) -> None:
-        self.stop = True
-
-    def __exit__(self, *exc: Any) -> None:
-        if self.active:
-            signal.signal(signal.SIGINT, self._old)
-
-
-def load_config(run_dir: Path) -> Config:
-    path = Path(run_dir) / "config.json"
-    if not path.exists():
-        raise UserError(f"'{run_dir}' is not a run directory (no config.json)")
-    try:
-        record = read_json(path)
-        version = record["format_version"]
-        config = Config.from_dict(record["config"])
-    except (ValueError, KeyError, TypeError) as exc:
-        raise UserError(f"'{path}' is corrupt or incompatible: {exc}") from None
-    if version > FORMAT_VERSION:
-        raise UserError(f"'{path}' has format_version {version}, newer than this sreinforce "
-                        f"({FORMAT_VERSION}): upgrade sreinforce")
-    return config
-
-
-class _Progress:
-    """A rich progress bar on a terminal (episode, moving-average return, steps/s)."""
-
-    def __init__(self, total: int, enabled: bool) -> None:
-        self.total, self.enabled = total, enabled and sys.stderr.isatty()
-        self._bar = None
-
-    def __enter__(self) -> _Progress:
-        if self.enabled:
-            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-            self._bar = Progress(TextColumn("episode {task.completed}/{task.total}"), BarColumn(),
-                                 TextColumn("{task.fields[info]}"), TimeRemainingColumn(),
-                                 transient=True)
-            self._bar.__enter__()
-            self._task = self._bar.add_task("train", total=self.total, info="")
-        return self
-
-    def update(self, episode: int, avg: float, sps: float) -> None:
-        if self._bar is not None:
-            self._bar.update(self._task, advance=1,
-                             info=f"avg50 {avg:8.2f}  {sps:7.0f} steps/s")
-
-    def __exit__(self, *exc: object) -> None:
-        if self._bar is not None:
-            self._bar.__exit__(*exc)

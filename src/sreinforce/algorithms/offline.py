@@ -1,7 +1,8 @@
 """Offline distillation: fit formulas after training, on states visited by the trained NN.
 
 Online distillation (during training) sees one trajectory per fit; this sees many, so the two
-can be compared on the same run (``sreinforce distill DIR``).
+can be compared on the same run (``sreinforce distill DIR``). Works for any agent with a
+policy network (REINFORCE runs too).
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from sreinforce.algorithms.formulas import fitted_outputs, policy_targets, symbolic_policy
 from sreinforce.algorithms.rollout import rollout
 from sreinforce.config import regressor_params
 from sreinforce.distill import fit_one, r2_score, sr_seed
@@ -31,9 +33,10 @@ def distill(agent: Any, episodes: int = 20, max_rows: int = 2000) -> tuple[Symbo
     rng = np.random.default_rng([c.seed, DISTILL_SEED_BASE])
     if len(X) > max_rows:
         X = X[np.sort(rng.choice(len(X), max_rows, replace=False))]
-    Y = agent._targets(X)
+    names = fitted_outputs(agent.space, c)
+    Y = policy_targets(agent.net, agent.space, len(names), X)
     exprs, fits = {}, []
-    for k, name in enumerate(agent.output_names):
+    for k, name in enumerate(names):
         result = fit_one({"X": X, "y": Y[:, k], "seed": sr_seed(c.seed, 0, k),
                           "params": regressor_params(c, warm=False)})
         expr = Expression.from_json(result["expression"])
@@ -41,10 +44,7 @@ def distill(agent: Any, episodes: int = 20, max_rows: int = 2000) -> tuple[Symbo
         fits.append({"output": name, "r2_train": r2_score(Y[:, k], expr.evaluate(X)),
                      "complexity": expr.complexity, "formula": str(expr),
                      "seconds": result["seconds"]})
-    s = agent.space
-    sym = SymbolicPolicy(exprs, s.discrete, s.n,
-                         outputs=c.discrete_outputs, prob_rule=c.prob_rule, prob_eps=c.prob_eps,
-                         std_floor=c.std_floor, low=s.low, high=s.high)
+    sym = symbolic_policy(exprs, agent.space, c)
     report = {"episodes": episodes, "rows": int(len(X)), "fits": fits,
               "symbolic_eval": agent.evaluate(greedy=False, policy=sym),
               "symbolic_eval_greedy": agent.evaluate(greedy=True, policy=sym)}

@@ -4,12 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 from sreinforce.errors import UserError
-
-DATA = Path(__file__).parent / "data"
 
 
 def _threads() -> None:
@@ -144,8 +141,3 @@ def _guarded(func):
         return func(args)
     return run
 
-
-if __name__ == "__main__":  # pragma: no cover
-    from sreinforce.cli import main
-
-    sys.exit(main())

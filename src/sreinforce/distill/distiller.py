@@ -10,7 +10,7 @@ A learner's loop, in the order S-REINFORCE uses::
 
     for t in range(1, T + 1):
         distiller.install_due(t)               # the fit of t - every, if any
-        formula_step = (schedule.samples_from_formula_at(t)
+        formula_step = (schedule.in_formula_window(t)
                         and distiller.policy is not None)
         ... sample from distiller.policy or the network, update ...
         distiller.observe(states)              # the states of step t
@@ -118,7 +118,7 @@ class Distiller:
         self.history: list[dict[str, Any]] | None = [] if keep_history else None
         self.seconds = 0.0  # engine CPU seconds of the installed fits
         self.fitted = 0  # outputs fitted and installed
-        self.wait_seconds = 0.0  # time spent submitting and waiting since pop_wait_seconds
+        self.wait_seconds = 0.0  # submitting, waiting, installing: since pop_wait_seconds
         self._fitter = Fitter(sync=sync)
         self._warm: list[list[dict[str, Any]] | None] = [None] * len(self.outputs)
         self._window: deque[np.ndarray] = deque(maxlen=window)
@@ -168,10 +168,10 @@ class Distiller:
         return True
 
     def install(self, t: int) -> Fit:
-        """Wait for fit ``t``, make it the policy and write its fidelity."""
+        """Wait for fit ``t``, make it the policy and write its fidelity (all counted in
+        ``wait_seconds``)."""
         start = time.perf_counter()
         results = self._fitter.result(t)
-        self.wait_seconds += time.perf_counter() - start
         exprs = {name: Expression.from_json(r["expression"])
                  for name, r in zip(self.outputs, results, strict=True)}
         seconds = 0.0
@@ -185,6 +185,7 @@ class Distiller:
         fit = Fit(t, X, Y, exprs, self.policy, seconds=seconds, info=info)
         if self.log is not None or self.history is not None:
             self._record(fit)
+        self.wait_seconds += time.perf_counter() - start
         return fit
 
     def _record(self, fit: Fit) -> None:
@@ -214,7 +215,8 @@ class Distiller:
         self._data.clear()
 
     def pop_wait_seconds(self) -> float:
-        """Seconds spent on SR (submitting, waiting) since the last call."""
+        """Seconds spent on SR in the loop (submitting, waiting, installing) since the last
+        call."""
         wait, self.wait_seconds = self.wait_seconds, 0.0
         return wait
 

@@ -49,12 +49,17 @@ class Schedule:
         return (t >= self.fit_start and t % self.every == 0
                 and (self.fit_stop is None or t <= self.fit_stop))
 
+    def in_formula_window(self, t: int) -> bool:
+        """Whether step ``t`` samples from the formula if the learner has one (a formula set
+        by hand counts too; :meth:`samples_from_formula_at` asks for one from these fits)."""
+        return (self.sample_start is not None and self.sample_start <= t
+                and t % self.every == 0 and (self.sample_stop is None or t <= self.sample_stop))
+
     def samples_from_formula_at(self, t: int) -> bool:
-        """Whether step ``t`` samples from the formula (a fit is installed by then)."""
+        """Whether step ``t`` samples from the formula: in the window, and a fit of this
+        schedule is installed by then (at first_fit + every)."""
         first = self.first_fit
-        return (self.sample_start is not None and first is not None
-                and self.sample_start <= t and t % self.every == 0 and t >= first + self.every
-                and (self.sample_stop is None or t <= self.sample_stop))
+        return self.in_formula_window(t) and first is not None and t >= first + self.every
 
     def fits(self, until: int) -> list[int]:
         """The steps 1..until that fit."""

@@ -23,7 +23,7 @@ def run_job(job: Job) -> dict[str, Any]:
     """Train one run into ``job.out``; an interrupted run (no summary.json) resumes from its
     last checkpoint when it has one with the same config, else starts afresh."""
     from sreinforce.algorithms import registry
-    from sreinforce.algorithms.base import CHECKPOINT, load_config
+    from sreinforce.algorithms.rundir import CHECKPOINT, load_config
     from sreinforce.config import Config
     from sreinforce.runio import read_json
 

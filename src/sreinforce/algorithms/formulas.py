@@ -1,0 +1,74 @@
+"""The control tasks' side of distillation: what a policy network teaches, and the one place
+a :class:`SymbolicPolicy` is built for an agent.
+
+- :func:`fitted_outputs`: pi(a0).. (K-1 with the paper's remainder, or K) for Discrete,
+  mu(a0), sigma(a0), .. for Box.
+- :func:`policy_targets`: the network's pi_theta(k|s), or its mean and std, on states X.
+- :func:`symbolic_policy`: formulas -> SymbolicPolicy with the run's probability rules.
+- :func:`schedule` / :func:`control_distiller`: Table 1's schedule and a Distiller wired to a
+  network (S-REINFORCE's; any learner with a PolicyNet can use it).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+from sreinforce.config import Config, regressor_params
+from sreinforce.distill import Distiller, Fit, Schedule
+from sreinforce.envs import Space
+from sreinforce.policies.nn import PolicyNet
+from sreinforce.policies.symbolic import SymbolicPolicy, output_names
+from sreinforce.symbolic.expression import Expression
+
+
+def fitted_outputs(space: Space, config: Config) -> list[str]:
+    return output_names(space.discrete, space.n, config.discrete_outputs)
+
+
+def policy_targets(net: PolicyNet, space: Space, n_outputs: int, X: np.ndarray) -> np.ndarray:
+    """pi_theta(k|s) for the first ``n_outputs`` actions (Discrete), or mu_k, sigma_k
+    interleaved (Box), on states X; shape (n, n_outputs), float64."""
+    with torch.no_grad():
+        obs = torch.from_numpy(X).float()
+        if space.discrete:
+            return net.probs(obs).double().numpy()[:, :n_outputs]
+        mean, log_std = net(obs)
+        return torch.stack([mean, log_std.exp()], dim=2).reshape(len(X), -1).double().numpy()
+
+
+def symbolic_policy(expressions: dict[str, Expression], space: Space,
+                    config: Config) -> SymbolicPolicy:
+    return SymbolicPolicy(expressions, space.discrete, space.n, outputs=config.discrete_outputs,
+                          prob_rule=config.prob_rule, prob_eps=config.prob_eps,
+                          std_floor=config.std_floor, low=space.low, high=space.high)
+
+
+def schedule(config: Config) -> Schedule:
+    """Table 1: fits at E >= sr_start, E % sr_every == 0; formula episodes is_start <= E <=
+    is_stop, E % sr_every == 0 (none with ``use_is`` off)."""
+    return Schedule(fit_start=config.sr_start, every=config.sr_every,
+                    sample_start=config.is_start if config.use_is else None,
+                    sample_stop=config.is_stop)
+
+
+def control_distiller(config: Config, space: Space, net: PolicyNet) -> Distiller:
+    """A Distiller whose teacher is ``net``: fidelity rows carry the argmax agreement."""
+    outputs = fitted_outputs(space, config)
+
+    def agreement(fit: Fit) -> dict[str, Any]:
+        if not space.discrete or fit.held is None:
+            return {"argmax_agree": None}
+        with torch.no_grad():
+            nn = net.probs(torch.from_numpy(fit.held).float()).double().numpy()
+        return {"argmax_agree": float(np.mean(fit.policy.probs(fit.held).argmax(1)
+                                              == nn.argmax(1)))}
+
+    return Distiller(schedule(config), outputs, lambda warm: regressor_params(config, warm),
+                     config.seed, lambda exprs: symbolic_policy(exprs, space, config),
+                     lambda X: policy_targets(net, space, len(outputs), X),
+                     window=config.sr_window, warm_start=config.sr_budget == "fast",
+                     sync=config.sr_sync, metrics=agreement, metric_columns=("argmax_agree",),
+                     clock="episode")
