@@ -15,10 +15,10 @@ import numpy as np
 from hypothesis import given, settings
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from strategies import INPUT_BOUND, N_FEATURES, trees  # noqa: E402
+from strategies import INPUT_BOUND, N_FEATURES, trees
 
-from sreinforce.policies.symbolic import SymbolicPolicy  # noqa: E402
-from sreinforce.symbolic.expression import Expression  # noqa: E402
+from sreinforce.policies.symbolic import SymbolicPolicy
+from sreinforce.symbolic.expression import Expression
 
 
 def main() -> None:
