@@ -9,7 +9,7 @@
   saves / restores its state (fits in flight included) with ``state_dict`` /
   ``load_state_dict``. See ``distiller.py`` for the loop it expects.
 - :class:`Fitter`: runs fit requests in line or in one stateless background worker process
-  (``python -m sreinforce.distill.fitter``); byte-identical either way.
+  (``python -m sreinforce.distill.worker``); byte-identical either way.
 - :func:`fit_one` (one request -> one formula), :func:`sr_seed`, :func:`r2_score`.
 """
 

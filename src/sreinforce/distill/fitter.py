@@ -4,18 +4,15 @@ A request is a dict with everything one fit needs: ``X`` (n, d) float64 states, 
 targets, ``seed`` (the engine's random_state), ``params`` (SymbolicRegressor keyword
 arguments) and ``warm`` (warm-start programs as Expression JSON, or None). A fit is a pure
 function of its request, so the result is the same in line or in the worker process
-(``python -m sreinforce.distill.fitter``), and a checkpoint can store requests in flight.
+(``python -m sreinforce.distill.worker``), and a checkpoint can store requests in flight.
 """
 
 from __future__ import annotations
 
-import os
 import pickle
-import signal
 import subprocess
 import sys
 import time
-import traceback
 from typing import Any
 
 import numpy as np
@@ -42,7 +39,7 @@ def fit_one(request: dict[str, Any]) -> dict[str, Any]:
 class Fitter:
     """Runs fit requests in line (``sync``) or in one background worker process.
 
-    The worker is a fresh interpreter (``python -m sreinforce.distill.fitter``), stateless,
+    The worker is a fresh interpreter (``python -m sreinforce.distill.worker``), stateless,
     fed pickled requests on stdin; unlike multiprocessing's spawn it never re-imports the
     user's ``__main__``, so scripts without an ``if __name__ == "__main__"`` guard work.
     """
@@ -66,7 +63,7 @@ class Fitter:
     def start(self) -> None:
         """Start the worker now, so its imports overlap with the steps before the first fit."""
         if not self.sync and self._proc is None:
-            self._proc = subprocess.Popen([sys.executable, "-m", "sreinforce.distill.fitter"],
+            self._proc = subprocess.Popen([sys.executable, "-m", "sreinforce.distill.worker"],
                                           stdin=subprocess.PIPE, stdout=subprocess.PIPE)
 
     def has(self, t: int) -> bool:
@@ -112,28 +109,3 @@ class Fitter:
             self._proc = None
         self._pending.clear()
         self._requests.clear()
-
-
-def _worker_main() -> None:
-    """Serve pickled request lists from stdin until EOF; anything printed goes to stderr."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C: the parent checkpoints, then closes us
-    out = os.fdopen(os.dup(1), "wb")
-    os.dup2(2, 1)
-    import pyoperon  # noqa: F401  - pay the imports while the parent trains its first steps
-
-    import sreinforce.symbolic.regressor  # noqa: F401
-    while True:
-        try:
-            requests = pickle.load(sys.stdin.buffer)
-        except EOFError:
-            return
-        try:
-            reply = ("ok", [fit_one(r) for r in requests])
-        except Exception:  # report to the parent, which raises
-            reply = ("error", traceback.format_exc())
-        pickle.dump(reply, out, protocol=pickle.HIGHEST_PROTOCOL)
-        out.flush()
-
-
-if __name__ == "__main__":
-    _worker_main()
