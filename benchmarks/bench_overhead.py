@@ -10,11 +10,17 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
+import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 from sreinforce.algorithms import registry
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from record import write  # noqa: E402  (benchmarks/ is not a package)
 
 
 def run(algo: str, out: Path, episodes: int, seed: int, **overrides) -> dict:
@@ -27,7 +33,9 @@ def run(algo: str, out: Path, episodes: int, seed: int, **overrides) -> dict:
     summary = json.loads((out / "summary.json").read_text())
     parts = {k: sum(float(r[k]) for r in rows) for k in
              ("rollout_seconds", "update_seconds", "sr_wait_seconds")}
-    return {"wall": wall, **parts, "sr_cpu": summary.get("sr_seconds", 0.0),
+    return {"wall": wall, **parts, "steps": sum(int(r["length"]) for r in
+                                                csv.DictReader(open(out / "metrics.csv"))),
+            "sr_cpu": summary.get("sr_seconds", 0.0),
             "final": summary["final_return"],
             "sym_greedy": summary.get("symbolic_eval_greedy", {}).get("mean")}
 
@@ -44,13 +52,19 @@ def main() -> None:
                 ("S-REINFORCE fast, in line", "s-reinforce", {"sr_sync": True})]
     if not args.skip_paper:
         variants.append(("S-REINFORCE paper, worker", "s-reinforce", {"sr_budget": "paper"}))
-    results = {}
+    load = os.getloadavg()
+    results, walls = {}, {}
     with tempfile.TemporaryDirectory() as tmp:
-        for i, (name, algo, kw) in enumerate(variants):
-            reps = 1 if kw.get("sr_budget") == "paper" else args.repeats
-            runs = [run(algo, Path(tmp) / f"{i}-{r}", args.episodes, args.seed, **kw)
-                    for r in range(reps)]
-            results[name] = sorted(runs, key=lambda r: r["wall"])[len(runs) // 2]
+        for r in range(args.repeats):  # interleaved, so a busy spell hits every variant
+            for i, (name, algo, kw) in enumerate(variants):
+                if kw.get("sr_budget") == "paper" and r:
+                    continue
+                result = run(algo, Path(tmp) / f"{i}-{r}", args.episodes, args.seed, **kw)
+                results.setdefault(name, []).append(result)
+    for name, runs in results.items():
+        walls[name] = [x["wall"] for x in runs]
+        results[name] = sorted(runs, key=lambda x: x["wall"])[len(runs) // 2]
+        results[name]["wall"] = statistics.median(walls[name])
     base = results["REINFORCE"]["wall"]
     print(f"{'variant':28s} {'wall s':>8s} {'ratio':>6s} {'rollout':>8s} {'update':>7s} "
           f"{'SR wait':>8s} {'SR cpu':>7s} {'final':>7s} {'sym greedy':>10s}")
@@ -61,6 +75,13 @@ def main() -> None:
               f"{r['final']:7.1f} {sym:>10s}")
     print(f"wall: median of {args.repeats} repeats (paper budget: 1 run); "
           "target: fast, worker ratio <= 1.5")
+    write("bench_overhead", {
+        "episodes": args.episodes, "seed": args.seed, "repeats": args.repeats,
+        "median": results, "wall_runs": walls,
+        "ratio": {name: r["wall"] / base for name, r in results.items()},
+        "target_ratio": {"S-REINFORCE fast, worker": 1.5}}, load,
+        f"benchmarks/bench_overhead.py --episodes {args.episodes} --repeats {args.repeats}"
+        + (" --skip-paper" if args.skip_paper else ""))
 
 
 if __name__ == "__main__":

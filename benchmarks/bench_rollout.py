@@ -13,8 +13,11 @@ step a torch forward with autograd, ``torch.distributions.Categorical``, ``m.sam
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -23,6 +26,9 @@ from sreinforce.algorithms.losses import returns_to_go
 from sreinforce.algorithms.reinforce import Reinforce
 from sreinforce.algorithms.rollout import episode_seed
 from sreinforce.envs import make_env
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from record import write  # noqa: E402  (benchmarks/ is not a package)
 
 
 def ours(episodes: int) -> float:
@@ -86,11 +92,13 @@ def main() -> None:
     p.add_argument("--repeats", type=int, default=3)
     args = p.parse_args()
     torch.set_num_threads(1)
-    results = {}
+    load = os.getloadavg()
+    results, runs = {}, {}
     variants = (("ours", ours), ("naive", lambda n: naive(n, distribution=True)),
                 ("lean per-step autograd", naive), ("bare env", bare))
     for name, fn in variants:
-        results[name] = statistics.median(fn(args.episodes) for _ in range(args.repeats))
+        runs[name] = [fn(args.episodes) for _ in range(args.repeats)]
+        results[name] = statistics.median(runs[name])
         print(f"{name:23s} {results[name]:10.0f} steps/s (median of {args.repeats})")
     print(f"ratio ours/naive: {results['ours'] / results['naive']:.1f}x (target >= 8x)")
     print(f"ratio ours/lean per-step autograd: "
@@ -98,6 +106,12 @@ def main() -> None:
     print(f"ratio bare env/lean per-step autograd: "
           f"{results['bare env'] / results['lean per-step autograd']:.1f}x (the ceiling)")
     print(f"ratio ours/bare env: {results['ours'] / results['bare env']:.2f}")
+    write("bench_rollout", {
+        "episodes": args.episodes, "repeats": args.repeats,
+        "steps_per_second_median": results, "steps_per_second_runs": runs,
+        "ratio_ours_naive": results["ours"] / results["naive"], "target_ratio": 8.0,
+        "ratio_ours_lean": results["ours"] / results["lean per-step autograd"]}, load,
+        f"benchmarks/bench_rollout.py --episodes {args.episodes} --repeats {args.repeats}")
 
 
 if __name__ == "__main__":

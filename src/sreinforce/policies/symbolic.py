@@ -149,9 +149,25 @@ class SymbolicPolicy:
         x = np.asarray(obs, dtype=np.float64).tolist()
         return np.array([[f(x) for f in self._scalars]])
 
+    def _probs_one(self, obs: np.ndarray) -> np.ndarray:
+        """:meth:`normalise` of one state's formula values in plain floats, bit for bit
+        (tests/test_symbolic_policy.py): a rollout step without a dozen numpy calls."""
+        x = np.asarray(obs, dtype=np.float64).tolist()
+        raw = [f(x) for f in self._scalars]
+        if len(raw) >= 7 or not all(math.isfinite(v) for v in raw):
+            return self.normalise(np.array([raw]))[0]
+        eps = self.prob_eps
+        if self.prob_rule == "paper":
+            raw = [0.5 if v < 0 else v for v in raw]
+        p = [min(max(v, eps), 1.0) for v in raw]
+        if self.outputs == "remainder":
+            p.append(min(max(1.0 - _row_sum(p), eps), 1.0))
+        total = _row_sum(p)
+        return np.array([v / total for v in p])
+
     def sample(self, obs: np.ndarray, rng: np.random.Generator) -> tuple[Any, float]:
         if self.discrete:
-            return sample_categorical(self.normalise(self._one(obs))[0], rng)
+            return sample_categorical(self._probs_one(obs), rng)
         mean, std = self._gaussian_from_raw(self._one(obs))
         return sample_gaussian(mean[0], std[0], rng)
 
@@ -161,7 +177,7 @@ class SymbolicPolicy:
 
     def greedy(self, obs: np.ndarray) -> Any:
         if self.discrete:
-            return int(np.argmax(self.normalise(self._one(obs))[0]))
+            return int(np.argmax(self._probs_one(obs)))
         return self._gaussian_from_raw(self._one(obs))[0][0]
 
     # --- exports ----------------------------------------------------------------------------
@@ -218,6 +234,15 @@ class SymbolicPolicy:
                   f"HIGH = np.array({self.high.tolist()!r})\n\n")
         body = f"FORMULAS = [{', '.join(names)}]\n" + _MODULE_TAIL
         return header + "\n\n".join(parts) + "\n\n" + body
+
+
+def _row_sum(values: list[float]) -> float:
+    """numpy's sum of one row of fewer than 8 values: in order, from 0.0 (numpy switches to
+    pairwise blocks of 8 above that)."""
+    total = 0.0
+    for v in values:
+        total += v
+    return total
 
 
 _MODULE_TAIL = '''
