@@ -117,7 +117,7 @@ def test_parse_str_and_single_observation():
     assert isinstance(v, float) and v == pytest.approx(0.52 - 0.2 + 0.595, rel=1e-15)
     cart = ["cart_position", "cart_velocity"]
     named = Expression.parse("1 - cart_velocity/2", variable_names=cart)
-    assert str(named) == "1 - 0.5*cart_velocity"
+    assert str(named) == "1 - cart_velocity/2"  # our parser keeps the tree as written
     assert named.evaluate(np.array([[0.0, 4.0]]))[0] == pytest.approx(-1.0)
     assert "cart_velocity" in named.python()
     assert "\\begin{cases}" in Expression.parse("s0/s1").latex()
@@ -127,9 +127,9 @@ def test_parse_str_and_single_observation():
     ("text", "kwargs", "match"),
     [
         ("s0 + q", {}, "unknown variable"),
-        ("s0**s1", {}, "unsupported power"),
-        ("tan(s0)", {}, "unsupported"),
-        ("s0 +", {}, "cannot parse"),
+        ("s0**s1", {}, "only integer powers"),
+        ("tan(s0)", {}, "unknown function"),
+        ("s0 +", {}, "expected a number"),
         ("s0", {"variable_names": ["a"], "n_features": 2}, "n_features"),
     ],
 )

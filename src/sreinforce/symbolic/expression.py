@@ -1,48 +1,28 @@
 """`Expression`: a fitted formula as a tree, with one evaluator and exact exports.
 
-Importing this module needs only numpy: sympy is imported inside `sympy()`, `latex()` and
-`parse()`, and no engine (pyoperon, gplearn) or torch is ever imported here, so a formula runs
-wherever numpy does. Protected semantics come from `functions.FUNCTIONS` only.
+Importing this module needs only numpy: sympy is imported inside `sympy()` and `latex()`
+(never on user text: `parse()` is our own parser, symbolic/parser.py), and no engine
+(pyoperon, gplearn) or torch is ever imported here, so a formula runs wherever numpy does.
+Protected semantics come from `functions.FUNCTIONS` only.
 """
 
 from __future__ import annotations
 
+import keyword
 import math
-import re
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from sreinforce.symbolic.functions import FUNCTIONS, SCALAR_NAMESPACE, SCALAR_TEMPLATES
+from sreinforce.symbolic.nodes import Call, Const, Node, Var
+from sreinforce.symbolic.parser import MAX_DEPTH, FormulaError, parse_node, used_default_width
+
+__all__ = ["Call", "Const", "Expression", "FormulaError", "Node", "Var", "default_names"]
 
 FORMAT_VERSION = 1
 """Version of the JSON produced by `Expression.to_json`."""
-
-
-@dataclass(frozen=True)
-class Const:
-    """A numeric constant (float64)."""
-
-    value: float
-
-
-@dataclass(frozen=True)
-class Var:
-    """Input column ``index`` of X."""
-
-    index: int
-
-
-@dataclass(frozen=True)
-class Call:
-    """A primitive from `FUNCTIONS` applied to its arguments."""
-
-    op: str
-    args: tuple[Node, ...]
-
-
-Node = Const | Var | Call
 
 _PRECEDENCE = {"+": 1, "-": 1, "*": 2, "/": 2}
 
@@ -50,6 +30,21 @@ _PRECEDENCE = {"+": 1, "-": 1, "*": 2, "/": 2}
 def default_names(n_features: int) -> list[str]:
     """The default variable names ``s0 .. s{d-1}`` (s for state)."""
     return [f"s{i}" for i in range(n_features)]
+
+
+def check_names(names: Any) -> list[str]:
+    """``names`` as a list of unique Python identifiers (not keywords), or ValueError: names
+    reach generated source and docstrings, so nothing else is allowed."""
+    if isinstance(names, str) or not isinstance(names, (list, tuple)):
+        raise FormulaError(f"variable names must be a list of strings, got {names!r:.80}")
+    out = []
+    for n in names:
+        if not isinstance(n, str) or not n.isidentifier() or keyword.iskeyword(n):
+            raise FormulaError(f"variable name {n!r:.80} is not a Python identifier")
+        out.append(n)
+    if len(set(out)) != len(out):
+        raise FormulaError(f"variable names must be unique, got {out!r:.200}")
+    return out
 
 
 def _check_node(node: Node, n_features: int) -> None:
@@ -79,9 +74,7 @@ class Expression:
     variable_names: tuple[str, ...]
 
     def __init__(self, root: Node, variable_names: Any) -> None:
-        names = tuple(str(n) for n in variable_names)
-        if len(set(names)) != len(names):
-            raise ValueError(f"variable names must be unique, got {list(names)}")
+        names = tuple(check_names(variable_names))
         _check_node(root, len(names))
         object.__setattr__(self, "root", root)
         object.__setattr__(self, "variable_names", names)
@@ -182,12 +175,17 @@ class Expression:
 
     @classmethod
     def from_json(cls, data: dict[str, Any]) -> Expression:
-        """Inverse of `to_json`; raises ValueError on an unknown format or a malformed tree."""
+        """Inverse of `to_json`; FormulaError (a ValueError) on an unknown format, a malformed
+        tree or a field of the wrong type. ``infix`` is display text and is not read."""
         if not isinstance(data, dict) or data.get("format_version") != FORMAT_VERSION:
-            raise ValueError(
+            raise FormulaError(
                 f"expected an Expression JSON object with format_version {FORMAT_VERSION}"
             )
-        return cls(_node_from_json(data["tree"]), data["variable_names"])
+        extra = sorted(set(data) - {"format_version", "variable_names", "tree", "infix"})
+        if extra or "tree" not in data or "variable_names" not in data:
+            raise FormulaError("an Expression JSON object has exactly format_version, "
+                               f"variable_names, tree and infix; got {sorted(data)!r:.200}")
+        return cls(_node_from_json(data["tree"]), check_names(data["variable_names"]))
 
     # ---------------------------------------------------------------- parsing
     @classmethod
@@ -197,36 +195,27 @@ class Expression:
         variable_names: list[str] | None = None,
         n_features: int | None = None,
     ) -> Expression:
-        """Build an Expression from an infix string (read by sympy).
+        """Build an Expression from an infix string with our own parser (symbolic/parser.py):
+        nothing in the text is ever executed; any problem raises `FormulaError` (a ValueError).
 
         Variables are ``s0 .. s{d-1}`` unless ``variable_names`` is given; d is
         ``len(variable_names)``, else ``n_features``, else one more than the largest index used.
-        ``a/b`` means the protected `div`; ``sqrt``, ``log``, ``exp`` and the names in
-        `FUNCTIONS` (``div(a, b)``, ``inv(x)``, ``min``, ``max``...) are understood.
+        ``a/b`` means the protected `div`; the names in `FUNCTIONS` (``div(a, b)``, ``inv(x)``,
+        ``sqrt``, ``log``, ``exp``, ``min``, ``max``...) are understood.
         """
-        import sympy as sp
-        from sympy.parsing.sympy_parser import parse_expr
-
         if variable_names is None:
-            used = [int(m) for m in re.findall(r"\bs(\d+)\b", text)]
-            d = n_features if n_features is not None else (max(used) + 1 if used else 0)
+            d = n_features if n_features is not None else used_default_width(text)
+            if not isinstance(d, int) or isinstance(d, bool) or d < 0:
+                raise FormulaError(f"n_features must be an integer >= 0, got {d!r}")
             names = default_names(d)
         else:
-            names = list(variable_names)
+            names = [str(n) for n in variable_names]
             if n_features is not None and n_features != len(names):
-                raise ValueError(
+                raise FormulaError(
                     f"n_features={n_features} but {len(names)} variable_names were given"
                 )
-        local: dict[str, Any] = {n: sp.Symbol(n) for n in names}
-        for op in ("add", "sub", "mul", "div", "inv", "neg"):
-            local[op] = sp.Function(op)
-        local.update(min=sp.Min, max=sp.Max)
-        try:
-            expr = parse_expr(text, local_dict=local)
-        except Exception as exc:  # sympy raises many types for bad text
-            raise ValueError(f"cannot parse expression {text!r}: {exc}") from exc
-        index = {sp.Symbol(n): i for i, n in enumerate(names)}
-        return cls(_from_sympy(expr, sp, index), names)
+        check_names(names)
+        return cls(parse_node(text, names), names)
 
 
 # -------------------------------------------------------------------- tree helpers
@@ -282,16 +271,31 @@ def _node_to_json(node: Node) -> dict[str, Any]:
     return {"op": node.op, "args": [_node_to_json(a) for a in node.args]}
 
 
-def _node_from_json(data: Any) -> Node:
-    if not isinstance(data, dict):
-        raise ValueError(f"malformed expression node {data!r}")
-    if "const" in data:
-        return Const(float(data["const"]))
-    if "var" in data:
-        return Var(int(data["var"]))
-    if "op" in data:
-        return Call(str(data["op"]), tuple(_node_from_json(a) for a in data.get("args", [])))
-    raise ValueError(f"malformed expression node {data!r}")
+def _node_from_json(data: Any, depth: int = 0) -> Node:
+    """A node from its JSON form, every field type-checked (policy files are user input)."""
+    if depth > MAX_DEPTH:
+        raise FormulaError(f"expression tree nests deeper than {MAX_DEPTH} levels")
+    if not isinstance(data, dict) or len(data) not in (1, 2):
+        raise FormulaError(f"malformed expression node {data!r:.80}")
+    if set(data) == {"const"}:
+        value = data["const"]
+        if not isinstance(value, (int, float)) or isinstance(value, bool):
+            raise FormulaError(f"expression constant must be a number, got {value!r:.80}")
+        return Const(float(value))
+    if set(data) == {"var"}:
+        index = data["var"]
+        if not isinstance(index, int) or isinstance(index, bool):
+            raise FormulaError(f"expression variable must be an integer index, got {index!r:.80}")
+        return Var(index)
+    if set(data) == {"op", "args"}:
+        op, args = data["op"], data["args"]
+        if not isinstance(op, str) or op not in FUNCTIONS:
+            raise FormulaError(f"unknown function {op!r:.80}; "
+                               f"valid: {', '.join(sorted(FUNCTIONS))}")
+        if not isinstance(args, list):
+            raise FormulaError(f"arguments of {op} must be a list, got {args!r:.80}")
+        return Call(op, tuple(_node_from_json(a, depth + 1) for a in args))
+    raise FormulaError(f"malformed expression node {data!r:.80}")
 
 
 def _fmt_const(value: float) -> str:
@@ -331,70 +335,3 @@ def _infix(node: Node, names: tuple[str, ...]) -> tuple[str, int]:
     if rp <= level or right.startswith("-"):
         right = f"({right})"
     return f"{left}{prim.infix}{right}", 2
-
-
-# -------------------------------------------------------------------- sympy -> tree
-def _fold(op: str, nodes: list[Node]) -> Node:
-    acc = nodes[0]
-    for nxt in nodes[1:]:
-        acc = Call(op, (acc, nxt))
-    return acc
-
-
-def _from_sympy(expr: Any, sp: Any, index: dict[Any, int]) -> Node:
-    if expr.is_Symbol:
-        if expr not in index:
-            raise ValueError(
-                f"unknown variable {expr.name!r}; known: {', '.join(s.name for s in index)}"
-            )
-        return Var(index[expr])
-    if expr.is_Number:
-        return Const(float(expr))
-    if expr.is_Add:
-        terms = list(expr.args)
-        acc = _from_sympy(terms[0], sp, index)
-        for term in terms[1:]:
-            if term.could_extract_minus_sign():
-                acc = Call("sub", (acc, _from_sympy(-term, sp, index)))
-            else:
-                acc = Call("add", (acc, _from_sympy(term, sp, index)))
-        return acc
-    if expr.is_Mul:
-        num, den = [], []
-        coeff, factors = expr.as_coeff_mul()
-        for f in factors:
-            if f.is_Pow and f.exp.is_Number and f.exp < 0:
-                den.append(_from_sympy(f.base ** (-f.exp), sp, index))
-            else:
-                num.append(_from_sympy(f, sp, index))
-        negate = coeff == -1 and bool(num)
-        if coeff != 1 and not negate:
-            num.insert(0, Const(float(coeff)))
-        top = _fold("mul", num) if num else Const(1.0)
-        if negate:
-            top = Call("neg", (top,))
-        return Call("div", (top, _fold("mul", den))) if den else top
-    if expr.is_Pow:
-        base, exp = expr.base, expr.exp
-        if exp.is_Integer and exp > 0:
-            return _fold("mul", [_from_sympy(base, sp, index)] * int(exp))
-        if exp.is_Integer and exp < 0:
-            return Call("div", (Const(1.0), _from_sympy(base ** (-exp), sp, index)))
-        if exp == sp.Rational(1, 2):
-            inner = base.args[0] if isinstance(base, sp.Abs) else base
-            return Call("sqrt", (_from_sympy(inner, sp, index),))
-        raise ValueError(f"unsupported power {expr}: only integer powers and sqrt")
-    if isinstance(expr, (sp.Min, sp.Max)):
-        op = "min" if isinstance(expr, sp.Min) else "max"
-        return _fold(op, [_from_sympy(a, sp, index) for a in expr.args])
-    name = {sp.cos: "cos", sp.sin: "sin", sp.exp: "exp", sp.log: "log"}.get(expr.func)
-    if name is None and isinstance(expr.func, sp.core.function.UndefinedFunction):
-        name = expr.func.__name__
-    if name in FUNCTIONS:
-        args = tuple(_from_sympy(a, sp, index) for a in expr.args)
-        if len(args) != FUNCTIONS[name].arity:
-            raise ValueError(f"{name} takes {FUNCTIONS[name].arity} argument(s), got {len(args)}")
-        return Call(name, args)
-    raise ValueError(
-        f"unsupported expression part {expr}; functions: {', '.join(sorted(FUNCTIONS))}"
-    )
