@@ -173,17 +173,13 @@ def _load(run_dir: str):
 
 
 def _symbolic_file(run_dir: str, name: str):
-    from sreinforce.policies.symbolic import SymbolicPolicy
-    from sreinforce.runio import read_json
+    from sreinforce.policies.symbolic import load_policy
 
     path = Path(run_dir) / name
     if not path.exists():
         raise UserError(f"'{path}' does not exist: train with --algo s-reinforce "
                         "or run 'sreinforce distill' first")
-    try:
-        return SymbolicPolicy.from_json(read_json(path))
-    except (ValueError, KeyError, TypeError) as exc:
-        raise UserError(f"'{path}' is not a valid symbolic policy: {exc}") from None
+    return load_policy(path)
 
 
 def cmd_export(args: argparse.Namespace) -> int:

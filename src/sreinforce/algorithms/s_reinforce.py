@@ -31,8 +31,8 @@ from sreinforce.algorithms.base import Agent
 from sreinforce.algorithms.distill import Fitter, r2_score, regressor_params, sr_seed
 from sreinforce.algorithms.losses import is_loss_grad
 from sreinforce.algorithms.rollout import Trajectory
-from sreinforce.policies.symbolic import SymbolicPolicy, output_names
-from sreinforce.runio import CsvLog, read_json, write_json
+from sreinforce.policies.symbolic import SymbolicPolicy, load_policy, output_names
+from sreinforce.runio import CsvLog, write_json
 from sreinforce.symbolic.expression import Expression
 
 SR_FITS_COLUMNS = ("episode", "output", "r2_train", "r2_heldout", "argmax_agree", "complexity",
@@ -259,4 +259,4 @@ class SReinforce(Agent):
     def _load_extra(self, run_dir: Path) -> None:
         path = run_dir / "policy.json"
         if path.exists():
-            self.symbolic_policy = SymbolicPolicy.from_json(read_json(path))
+            self.symbolic_policy = load_policy(path)

@@ -10,7 +10,8 @@ Rules (stated once here and in docs/choices.md):
   ``prob_rule='paper'``: a negative fitted probability is replaced by 0.5 ("restricted to 0.5
   when negative", Section 5), then the same clipping and renormalisation make it a distribution.
 - Non-finite formula output (any output of a state): that state gets the uniform distribution
-  (discrete), or mean = centre of the action bounds and std = 1 (continuous).
+  (discrete), or mean = centre of the action bounds (0 where a bound is infinite) and std = 1
+  (continuous).
 - Continuous: one formula for mu and one for sigma per action dimension, in the order
   mu(a0), sigma(a0), mu(a1), sigma(a1), ...; sigma = max(std_floor, formula) (the paper's
   ``max(0.01, .)``). With only the mu formulas (``from_formulas``), sigma = std_floor.
@@ -18,6 +19,7 @@ Rules (stated once here and in docs/choices.md):
 
 from __future__ import annotations
 
+import json
 import math
 from typing import Any
 
@@ -26,8 +28,114 @@ import numpy as np
 from sreinforce.errors import UserError
 from sreinforce.policies.sampling import sample_categorical, sample_gaussian
 from sreinforce.symbolic.expression import Expression
+from sreinforce.symbolic.parser import used_default_width
 
 POLICY_FORMAT_VERSION = 1
+
+# The distribution rules, written once as numpy source: executed here for `SymbolicPolicy` and
+# pasted verbatim into the module `SymbolicPolicy.python()` exports (as symbolic/functions.py
+# does for the primitives), so the exported policy cannot drift from the object.
+RULES_SOURCE = '''
+def _normalise(raw, n, outputs, prob_rule, eps):
+    """Raw formula values (n_states, n_formulas) -> action probabilities (n_states, n)."""
+    bad = ~np.isfinite(raw).all(axis=1)
+    raw = np.where(np.isfinite(raw), raw, 0.0)
+    if prob_rule == "paper":
+        raw = np.where(raw < 0, 0.5, raw)
+    p = np.clip(raw, eps, 1.0)
+    if outputs == "remainder":
+        p = np.concatenate([p, np.clip(1.0 - p.sum(axis=1, keepdims=True), eps, 1.0)], 1)
+    p = p / p.sum(axis=1, keepdims=True)
+    p[bad] = 1.0 / n
+    return p
+
+
+def _gaussian(raw, n, low, high, std_floor):
+    """Raw formula values -> (mean, std), each (n_states, n)."""
+    if raw.shape[1] == n:  # means only
+        mean, std = raw, np.full_like(raw, std_floor)
+    else:
+        mean, std = raw[:, 0::2], raw[:, 1::2]
+    with np.errstate(invalid="ignore"):
+        centre = (low + high) / 2
+    centre = np.where(np.isfinite(centre), centre, 0.0)  # 0 where a bound is infinite
+    mean = np.where(np.isfinite(mean), mean, np.broadcast_to(centre, mean.shape))
+    std = np.where(np.isfinite(std), np.maximum(std, std_floor), 1.0)
+    return mean, std
+'''
+_RULES: dict[str, Any] = {"np": np}
+exec(RULES_SOURCE, _RULES)  # noqa: S102 - our own constant source text, see above
+_normalise = _RULES["_normalise"]
+_gaussian = _RULES["_gaussian"]
+
+_OUTPUTS = ("remainder", "all")
+_PROB_RULES = ("clip", "paper")
+
+
+def _flag(name: str, value: Any) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise UserError(f"policy field {name} must be true or false, got {value!r:.80}")
+    return bool(value)
+
+
+def _integer(name: str, value: Any, low: int) -> int:
+    if not isinstance(value, (int, np.integer)) or isinstance(value, (bool, np.bool_)) \
+            or value < low:
+        raise UserError(f"policy field {name} must be an integer >= {low}, got {value!r:.80}")
+    return int(value)
+
+
+def _finite(name: str, value: Any, low: float, high: float) -> float:
+    ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+        value, (bool, np.bool_))
+    if not ok or not math.isfinite(value) or not low < value < high:
+        raise UserError(f"policy field {name} must be a number in ({low:g}, {high:g}), "
+                        f"got {value!r:.80}")
+    return float(value)
+
+
+def _choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
+    if not isinstance(value, str) or value not in choices:
+        raise UserError(f"policy field {name} must be one of {', '.join(choices)}, "
+                        f"got {value!r:.80}")
+    return value
+
+
+def _bounds(name: str, value: Any, n: int) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        arr = None
+    if arr is None or arr.shape != (n,) or np.isnan(arr).any() or (
+            isinstance(value, (list, tuple)) and any(isinstance(v, (bool, str)) for v in value)):
+        raise UserError(f"policy field {name} must be a list of {n} numbers, got {value!r:.80}")
+    return arr
+
+
+def _array_source(arr: np.ndarray) -> str:
+    """numpy source of a float vector; infinite bounds are written as float('inf')."""
+    items = [repr(float(v)) if math.isfinite(v) else f"{'-' if v < 0 else ''}float('inf')"
+             for v in arr]
+    return f"np.array([{', '.join(items)}])"
+
+
+def load_policy(path: Any) -> SymbolicPolicy:
+    """Read and check a policy file (policy.json, policy_distilled.json); UserError naming the
+    file and the first bad field if it is missing, not JSON or not a valid policy."""
+    from pathlib import Path
+
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise UserError(f"'{path}' does not exist") from None
+    except (OSError, ValueError) as exc:
+        raise UserError(f"'{path}' is not a readable policy JSON file "
+                        f"({type(exc).__name__}: {str(exc).splitlines()[0][:120]})") from None
+    try:
+        return SymbolicPolicy.from_json(data)
+    except (ValueError, TypeError) as exc:
+        raise UserError(f"'{path}' is not a valid symbolic policy: {exc}") from None
 
 
 def output_names(discrete: bool, n: int, outputs: str = "remainder") -> list[str]:
@@ -43,15 +151,39 @@ class SymbolicPolicy:
     def __init__(self, expressions: dict[str, Expression], discrete: bool, n: int,
                  outputs: str = "remainder", prob_rule: str = "clip", prob_eps: float = 1e-3,
                  std_floor: float = 0.01, low: list[float] | None = None,
-                 high: list[float] | None = None) -> None:
-        self.discrete, self.n, self.outputs = discrete, int(n), outputs
-        self.prob_rule, self.prob_eps, self.std_floor = prob_rule, prob_eps, std_floor
-        self.low = np.asarray(low if low is not None else [-1.0] * n, dtype=np.float64)
-        self.high = np.asarray(high if high is not None else [1.0] * n, dtype=np.float64)
-        expected = output_names(discrete, n, outputs)
+                 high: list[float] | None = None, obs_dim: int | None = -1) -> None:
+        """Every field is checked here (UserError naming it): they all reach generated code.
+
+        ``obs_dim``: the observation width; -1 (default) = the formulas' width; None = not
+        known (`from_formulas` without a width): wider observations are cut to the formulas'.
+        """
+        self.discrete = _flag("discrete", discrete)
+        self.n = _integer("n", n, 2 if self.discrete else 1)
+        self.outputs = _choice("outputs", outputs, _OUTPUTS)
+        self.prob_rule = _choice("prob_rule", prob_rule, _PROB_RULES)
+        self.prob_eps = _finite("prob_eps", prob_eps, 0.0, 0.5)
+        self.std_floor = _finite("std_floor", std_floor, 0.0, math.inf)
+        n = self.n
+        self.low = _bounds("low", low if low is not None else [-1.0] * n, n)
+        self.high = _bounds("high", high if high is not None else [1.0] * n, n)
+        expected = output_names(self.discrete, n, self.outputs)
         mu_only = [x for x in expected if x.startswith("mu")]
-        if list(expressions) != expected and (discrete or list(expressions) != mu_only):
-            raise ValueError(f"expected formulas for {expected}, got {list(expressions)}")
+        if not isinstance(expressions, dict) or not all(
+                isinstance(e, Expression) for e in expressions.values()):
+            raise UserError("policy expressions must map output names to Expressions")
+        if list(expressions) != expected and (self.discrete or list(expressions) != mu_only):
+            raise UserError(f"expected formulas for {expected}, got {list(expressions)!r:.200}")
+        widths = {e.n_features for e in expressions.values()}
+        if len(widths) != 1:
+            raise UserError(f"the formulas of a policy must share one input width, "
+                            f"got {sorted(widths)}")
+        self.width = widths.pop()
+        if obs_dim == -1:
+            obs_dim = self.width
+        if obs_dim is not None and _integer("obs_dim", obs_dim, 0) != self.width:
+            raise UserError(f"policy field obs_dim ({obs_dim}) differs from the formulas' input "
+                            f"width ({self.width})")
+        self.obs_dim = obs_dim
         self.expressions = dict(expressions)
         self._funcs = [e.evaluate for e in self.expressions.values()]
         self._scalars = [e.scalar() for e in self.expressions.values()]
@@ -60,40 +192,60 @@ class SymbolicPolicy:
     @classmethod
     def from_formulas(cls, formulas: list[str], action_space: Any,
                       variable_names: list[str] | None = None, n_features: int | None = None,
-                      **rules: Any) -> SymbolicPolicy:
+                      observation_space: Any = None, **rules: Any) -> SymbolicPolicy:
         """Build from hand-written formulas, e.g. ``["0.52 - 2*s2 - 0.595*s3"]`` for CartPole.
 
         Discrete with K actions: K-1 formulas (remainder) or K (normalised). Box with m
         dimensions: 2m formulas (mu0, sigma0, mu1, sigma1, ...) or m means (sigma = std_floor).
+        The observation width comes from ``variable_names``, ``n_features`` or
+        ``observation_space``; with none of them, any observation with at least the columns
+        the formulas use is accepted (extra columns are not read).
+        Formulas are read by our own parser: nothing in them is ever executed.
         """
         import gymnasium as gym
 
+        if isinstance(formulas, str) or not isinstance(formulas, (list, tuple)):
+            raise UserError(f"formulas must be a list of strings, got {formulas!r:.80}")
+        if observation_space is not None and n_features is None and variable_names is None:
+            shape = getattr(observation_space, "shape", None)
+            if shape is None or len(shape) != 1:
+                raise UserError(f"observation_space must be a flat (1-D) Box, got "
+                                f"{observation_space!r:.80}")
+            n_features = int(shape[0])
+        known = n_features is not None or variable_names is not None
+        if not known:
+            n_features = max([used_default_width(f) for f in formulas], default=0)
         exprs = [Expression.parse(f, variable_names=variable_names, n_features=n_features)
                  for f in formulas]
-        width = max(e.n_features for e in exprs)
-        if n_features is None and variable_names is None:
-            exprs = [Expression.parse(f, n_features=width) for f in formulas]
+        rules.setdefault("obs_dim", -1 if known else None)
         if isinstance(action_space, gym.spaces.Discrete):
             k = int(action_space.n)
             if len(formulas) not in (k - 1, k):
-                raise ValueError(f"{k} actions need {k - 1} or {k} formulas, got {len(formulas)}")
+                raise UserError(f"{k} actions need {k - 1} or {k} formulas, got {len(formulas)}")
             outputs = "remainder" if len(formulas) == k - 1 else "all"
             names = output_names(True, k, outputs)
             return cls(dict(zip(names, exprs, strict=True)), True, k, outputs=outputs, **rules)
+        if not isinstance(action_space, gym.spaces.Box) or len(action_space.shape) != 1:
+            raise UserError(f"action_space must be Discrete or a 1-D Box, got {action_space!r:.80}")
         m = int(action_space.shape[0])
         names = output_names(False, m)
         if len(formulas) == m:
             names = [x for x in names if x.startswith("mu")]
         elif len(formulas) != 2 * m:
-            raise ValueError(f"{m} action dimensions need {m} or {2 * m} formulas, "
-                             f"got {len(formulas)}")
+            raise UserError(f"{m} action dimensions need {m} or {2 * m} formulas, "
+                            f"got {len(formulas)}")
         return cls(dict(zip(names, exprs, strict=True)), False, m,
                    low=action_space.low.tolist(), high=action_space.high.tolist(), **rules)
 
     # --- the distribution -----------------------------------------------------------------
+    def _columns(self, x: np.ndarray) -> np.ndarray:
+        if self.obs_dim is None and x.ndim == 2 and x.shape[1] > self.width:
+            return x[:, :self.width]
+        return x
+
     def raw(self, obs: np.ndarray) -> np.ndarray:
         """Formula values, shape (n_states, n_formulas)."""
-        x = np.atleast_2d(np.asarray(obs, dtype=np.float64))
+        x = self._columns(np.atleast_2d(np.asarray(obs, dtype=np.float64)))
         return np.stack([np.broadcast_to(f(x), (x.shape[0],)) for f in self._funcs], axis=1)
 
     def probs(self, obs: np.ndarray) -> np.ndarray:
@@ -106,17 +258,7 @@ class SymbolicPolicy:
 
     def normalise(self, raw: np.ndarray) -> np.ndarray:
         """The clipping / remainder / renormalisation rules applied to raw formula values."""
-        eps = self.prob_eps
-        bad = ~np.isfinite(raw).all(axis=1)
-        raw = np.where(np.isfinite(raw), raw, 0.0)
-        if self.prob_rule == "paper":
-            raw = np.where(raw < 0, 0.5, raw)
-        p = np.clip(raw, eps, 1.0)
-        if self.outputs == "remainder":
-            p = np.concatenate([p, np.clip(1.0 - p.sum(axis=1, keepdims=True), eps, 1.0)], 1)
-        p = p / p.sum(axis=1, keepdims=True)
-        p[bad] = 1.0 / self.n
-        return p
+        return _normalise(raw, self.n, self.outputs, self.prob_rule, self.prob_eps)
 
     def gaussian(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(mean, std), each (m,) for one observation or (n, m) for a batch."""
@@ -125,14 +267,7 @@ class SymbolicPolicy:
         return (mean[0], std[0]) if single else (mean, std)
 
     def _gaussian_from_raw(self, raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        if raw.shape[1] == self.n:  # means only
-            mean, std = raw, np.full_like(raw, self.std_floor)
-        else:
-            mean, std = raw[:, 0::2], raw[:, 1::2]
-        centre = np.broadcast_to((self.low + self.high) / 2, mean.shape)
-        mean = np.where(np.isfinite(mean), mean, centre)
-        std = np.where(np.isfinite(std), np.maximum(std, self.std_floor), 1.0)
-        return mean, std
+        return _gaussian(raw, self.n, self.low, self.high, self.std_floor)
 
     def log_prob(self, obs: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """log pi_sym(a_t|s_t) for a batch of observations and actions, shape (n,)."""
@@ -146,8 +281,12 @@ class SymbolicPolicy:
 
     def _one(self, obs: np.ndarray) -> np.ndarray:
         """Raw formula values for one observation, via the compiled scalar functions."""
-        x = np.asarray(obs, dtype=np.float64).tolist()
-        return np.array([[f(x) for f in self._scalars]])
+        x = np.asarray(obs, dtype=np.float64)
+        if x.shape != (self.width,) and not (self.obs_dim is None and x.ndim == 1
+                                             and x.shape[0] > self.width):
+            raise ValueError(f"observation must have shape ({self.width},), got {x.shape}")
+        values = x.tolist()
+        return np.array([[f(values) for f in self._scalars]])
 
     def sample(self, obs: np.ndarray, rng: np.random.Generator) -> tuple[Any, float]:
         if self.discrete:
@@ -173,97 +312,137 @@ class SymbolicPolicy:
         return "\n".join(lines)
 
     def latex(self) -> str:
-        out = []
-        for name, expr in self.expressions.items():
-            head = name.replace("pi(", r"\pi(").replace("mu(", r"\mu(").replace("sigma(",
-                                                                                 r"\sigma(")
-            head = head.replace("(a", "(a_").replace(")", ")")
-            out.append(f"{head} = {expr.latex()}")
+        """One LaTeX line per output, the remainder's line included."""
+        def head(name: str) -> str:
+            kind, k = name[:-1].split("(a")
+            sub = k if len(k) == 1 else f"{{{k}}}"
+            return {"pi": r"\pi", "mu": r"\mu", "sigma": r"\sigma"}[kind] + f"(a_{sub})"
+
+        out = [f"{head(name)} = {expr.latex()}" for name, expr in self.expressions.items()]
+        if self.discrete and self.outputs == "remainder":
+            fitted = " - ".join(head(name) for name in self.expressions)
+            out.append(f"{head(f'pi(a{self.n - 1})')} = 1 - {fitted}")
         return "\n".join(out)
 
     def to_json(self) -> dict[str, Any]:
-        return {"format_version": POLICY_FORMAT_VERSION, "discrete": self.discrete, "n": self.n,
-                "outputs": self.outputs, "prob_rule": self.prob_rule, "prob_eps": self.prob_eps,
-                "std_floor": self.std_floor, "low": self.low.tolist(), "high": self.high.tolist(),
+        data = {"format_version": POLICY_FORMAT_VERSION, "discrete": self.discrete, "n": self.n,
+                "outputs": self.outputs, "prob_rule": self.prob_rule,
+                "prob_eps": self.prob_eps, "std_floor": self.std_floor,
+                "low": self.low.tolist(), "high": self.high.tolist(),
                 "expressions": {k: e.to_json() for k, e in self.expressions.items()}}
+        if self.obs_dim is None:
+            data["obs_dim"] = None
+        return data
 
     @classmethod
-    def from_json(cls, data: dict[str, Any]) -> SymbolicPolicy:
+    def from_json(cls, data: Any) -> SymbolicPolicy:
+        """Inverse of `to_json`. Every field is checked for type and range (UserError naming
+        it); fields this version does not know are never read."""
         version = data.get("format_version") if isinstance(data, dict) else None
-        if not isinstance(version, int):
+        if not isinstance(version, int) or isinstance(version, bool):
             raise UserError("not a symbolic policy JSON (no format_version)")
         if version > POLICY_FORMAT_VERSION:
             raise UserError(f"policy format_version {version} is newer than this sreinforce "
                             f"supports ({POLICY_FORMAT_VERSION}): upgrade sreinforce")
+        missing = [k for k in ("discrete", "n", "outputs", "prob_rule", "prob_eps", "std_floor",
+                               "low", "high", "expressions") if k not in data]
+        if missing:
+            raise UserError(f"policy JSON lacks field(s) {', '.join(missing)}")
+        discrete = _flag("discrete", data["discrete"])
+        n = _integer("n", data["n"], 2 if discrete else 1)
+        outputs = _choice("outputs", data["outputs"], _OUTPUTS)
         stored = data["expressions"]
-        order = [k for k in output_names(data["discrete"], data["n"], data["outputs"])
-                 if k in stored]  # JSON writers may sort keys: restore the output order
-        exprs = {k: Expression.from_json(stored[k]) for k in order}
-        return cls(exprs, data["discrete"], data["n"], outputs=data["outputs"],
-                   prob_rule=data["prob_rule"], prob_eps=data["prob_eps"],
-                   std_floor=data["std_floor"], low=data["low"], high=data["high"])
+        if not isinstance(stored, dict):
+            raise UserError("policy field expressions must be an object of formulas")
+        expected = output_names(discrete, n, outputs)
+        unknown = sorted(k for k in stored if k not in expected)
+        if unknown:
+            raise UserError(f"policy expressions has unknown output(s) {unknown!r:.200}; "
+                            f"expected {expected}")
+        order = [k for k in expected if k in stored]  # JSON writers may sort keys
+        exprs = {}
+        for k in order:
+            try:
+                exprs[k] = Expression.from_json(stored[k])
+            except ValueError as exc:
+                raise UserError(f"formula {k}: {exc}") from None
+        return cls(exprs, discrete, n, outputs=outputs, prob_rule=data["prob_rule"],
+                   prob_eps=data["prob_eps"], std_floor=data["std_floor"], low=data["low"],
+                   high=data["high"], obs_dim=data.get("obs_dim", -1))
 
     def python(self) -> str:
-        """Source of a standalone module (numpy only) defining ``probs(obs)`` / ``act(obs)``."""
+        """Source of a standalone module (numpy only): ``probs(obs)`` (discrete) or
+        ``gaussian(obs)`` (continuous), and ``act(obs, rng=None)``. Every value written into
+        it is a checked bool, int or finite float, or a string written with ``repr``."""
         parts, names = [], []
         for i, expr in enumerate(self.expressions.values()):
             src = expr.python(name=f"_f{i}")
             parts.append(src.replace("import numpy as np\n\n\n", ""))
             names.append(f"_f{i}")
-        header = ('"""Symbolic policy exported by sreinforce (numpy only).\n\n'
-                  + str(self).replace("\\", "\\\\") + '\n"""\nimport numpy as np\n\n'
-                  f"DISCRETE = {self.discrete}\nN = {self.n}\nOUTPUTS = {self.outputs!r}\n"
-                  f"PROB_RULE = {self.prob_rule!r}\nPROB_EPS = {self.prob_eps!r}\n"
-                  f"STD_FLOOR = {self.std_floor!r}\nLOW = np.array({self.low.tolist()!r})\n"
-                  f"HIGH = np.array({self.high.tolist()!r})\n\n")
-        body = f"FORMULAS = [{', '.join(names)}]\n" + _MODULE_TAIL
-        return header + "\n\n".join(parts) + "\n\n" + body
+        lines = str(self).splitlines()
+        header = ('"""Symbolic policy exported by sreinforce (numpy only); the formulas are in '
+                  'FORMULA_TEXT."""\n\nimport numpy as np\n\n'
+                  f"FORMULA_TEXT = {lines!r}\n"
+                  f"DISCRETE = {bool(self.discrete)!r}\nN = {int(self.n)!r}\n")
+        if self.obs_dim is None:
+            header += f"WIDTH = {int(self.width)!r}  # wider observations are cut to this\n"
+        if self.discrete:
+            header += (f"OUTPUTS = {str(self.outputs)!r}\nPROB_RULE = {str(self.prob_rule)!r}\n"
+                       f"PROB_EPS = {float(self.prob_eps)!r}\n")
+            tail = _DISCRETE_TAIL
+        else:
+            header += (f"STD_FLOOR = {float(self.std_floor)!r}\n"
+                       f"LOW = {_array_source(self.low)}\nHIGH = {_array_source(self.high)}\n")
+            tail = _GAUSSIAN_TAIL
+        raw = _RAW_CUT if self.obs_dim is None else _RAW
+        body = f"FORMULAS = [{', '.join(names)}]\n" + RULES_SOURCE + raw + tail
+        return header + "\n\n" + "\n\n".join(parts) + "\n\n" + body
 
 
-_MODULE_TAIL = '''
+_RAW = '''
 
 def _raw(obs):
     x = np.atleast_2d(np.asarray(obs, dtype=np.float64))
     return np.stack([np.broadcast_to(f(x), (x.shape[0],)) for f in FORMULAS], axis=1)
+'''
 
+_RAW_CUT = '''
+
+def _raw(obs):
+    x = np.atleast_2d(np.asarray(obs, dtype=np.float64))
+    x = x[:, :WIDTH] if x.ndim == 2 and x.shape[1] > WIDTH else x
+    return np.stack([np.broadcast_to(f(x), (x.shape[0],)) for f in FORMULAS], axis=1)
+'''
+
+_DISCRETE_TAIL = '''
 
 def probs(obs):
-    """Action probabilities (discrete policies), the same rules as SymbolicPolicy."""
+    """Action probabilities, the same rules as SymbolicPolicy."""
     single = np.asarray(obs).ndim == 1
-    raw = _raw(obs)
-    bad = ~np.isfinite(raw).all(axis=1)
-    raw = np.where(np.isfinite(raw), raw, 0.0)
-    if PROB_RULE == "paper":
-        raw = np.where(raw < 0, 0.5, raw)
-    p = np.clip(raw, PROB_EPS, 1.0)
-    if OUTPUTS == "remainder":
-        p = np.concatenate([p, np.clip(1.0 - p.sum(axis=1, keepdims=True), PROB_EPS, 1.0)], 1)
-    p = p / p.sum(axis=1, keepdims=True)
-    p[bad] = 1.0 / N
+    p = _normalise(_raw(obs), N, OUTPUTS, PROB_RULE, PROB_EPS)
     return p[0] if single else p
 
 
+def act(obs, rng=None):
+    """Greedy action (argmax) without rng; a sample with a numpy Generator."""
+    p = probs(obs)
+    if rng is None:
+        return int(np.argmax(p))
+    c = np.cumsum(p)
+    return min(int(np.searchsorted(c, rng.random() * c[-1], side="right")), N - 1)
+'''
+
+_GAUSSIAN_TAIL = '''
+
 def gaussian(obs):
-    """(mean, std) of continuous policies."""
+    """(mean, std), the same rules as SymbolicPolicy."""
     single = np.asarray(obs).ndim == 1
-    raw = _raw(obs)
-    if raw.shape[1] == N:
-        mean, std = raw, np.full_like(raw, STD_FLOOR)
-    else:
-        mean, std = raw[:, 0::2], raw[:, 1::2]
-    mean = np.where(np.isfinite(mean), mean, np.broadcast_to((LOW + HIGH) / 2, mean.shape))
-    std = np.where(np.isfinite(std), np.maximum(std, STD_FLOOR), 1.0)
+    mean, std = _gaussian(_raw(obs), N, LOW, HIGH, STD_FLOOR)
     return (mean[0], std[0]) if single else (mean, std)
 
 
 def act(obs, rng=None):
-    """Greedy action (argmax / mean) without rng; a sample with a numpy Generator."""
-    if DISCRETE:
-        p = probs(obs)
-        if rng is None:
-            return int(np.argmax(p))
-        c = np.cumsum(p)
-        return min(int(np.searchsorted(c, rng.random() * c[-1], side="right")), N - 1)
+    """Mean action without rng; a sample with a numpy Generator."""
     mean, std = gaussian(obs)
     return mean if rng is None else mean + std * rng.standard_normal(N)
 '''

@@ -137,21 +137,19 @@ class Expression:
 
     def python(self, name: str = "f") -> str:
         """Source of a standalone numpy function ``name(X)`` that reproduces `evaluate`."""
-        if not name.isidentifier():
+        if not name.isidentifier() or keyword.iskeyword(name):
             raise ValueError(f"function name must be a Python identifier, got {name!r}")
         used = sorted(_ops(self.root))
         helpers = "\n\n".join(FUNCTIONS[op].source for op in used)
         body = _python_expr(self.root)
         d = self.n_features
-        doc = str(self).replace("\\", "\\\\").replace('"""', "'''")
+        doc = (f"{self}\n\nX: array of shape (n, {d}) -> (n,), or one observation ({d},) -> "
+               f"float.\nInputs: {', '.join(self.variable_names)}.")
         return (
             "import numpy as np\n\n\n"
             + (helpers + "\n\n" if helpers else "")
             + f"def {name}(X):\n"
-            f'    """{doc}\n\n'
-            f"    X: array of shape (n, {d}) -> (n,), or one observation ({d},) -> float.\n"
-            f"    Inputs: {', '.join(self.variable_names)}.\n"
-            '    """\n'
+            f"    {doc!r}\n"  # repr: the text can never close the literal
             "    X = np.asarray(X, dtype=np.float64)\n"
             "    single = X.ndim == 1\n"
             "    if single:\n"
