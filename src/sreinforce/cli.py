@@ -8,12 +8,13 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from sreinforce.config import PRESET_NOTES, PRESETS, Config, from_preset
+from sreinforce.config import ALGOS, MAX_SEED, PRESET_NOTES, PRESETS, Config, build
 from sreinforce.errors import Interrupted, UserError
 
 _TUPLE_TYPES = {"hidden": int, "sr_functions": str}
@@ -27,12 +28,75 @@ class _Parser(argparse.ArgumentParser):
 
 def _tuple_of(kind: type, name: str):
     def parse(text: str) -> tuple:
+        items = [x.strip() for x in text.split(",")]
         try:
-            return tuple(kind(x) for x in text.split(",") if x.strip())
+            if not all(items):
+                raise ValueError(text)
+            return tuple(kind(x) for x in items)
         except ValueError:
             raise argparse.ArgumentTypeError(f"--{name} wants a comma-separated list of "
                                              f"{kind.__name__}, got '{text}'") from None
     return parse
+
+
+def _int_in(low: int, high: int | None = None):
+    """An argparse type: an integer in low..high."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"wants an integer, got '{text}'") from None
+        if value < low or (high is not None and value > high):
+            bound = f">= {low}" if high is None else f"in {low}..{high}"
+            raise argparse.ArgumentTypeError(f"must be an integer {bound}, got {value}")
+        return value
+    parse.__name__ = "integer"
+    return parse
+
+
+_SEED = _int_in(0, MAX_SEED)
+_POSITIVE = _int_in(1)
+RUN_FILES = ("config.json", "metrics.csv", "timing.csv", "sr_fits.csv", "model.pt",
+             "checkpoint.pt", "policy.json", "policy_distilled.json", "distill.json",
+             "summary.json")
+"""What a run directory holds (docs/run-format.md): never overwritten by export or play."""
+
+
+def _check_new_dir(out: Path) -> None:
+    """``out`` can be a run directory: a directory or nothing, under a writable directory."""
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out '{out}' is a file, not a directory")
+    parent = out
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise UserError(f"--out '{out}': '{parent}' is a file, not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UserError(f"--out '{out}': '{parent}' is not writable")
+
+
+def _make_dir(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"cannot create --out '{out}': {exc.strerror or exc}") from None
+
+
+def _check_target(path: Path, run_dir: str, flag: str, suffix: str | None = None) -> None:
+    """A file to write: in an existing directory, not a directory, not one of the run's own
+    files, with the right suffix."""
+    if suffix is not None and path.suffix.lower() != suffix:
+        raise UserError(f"{flag} '{path}' must end in {suffix}")
+    if path.is_dir():
+        raise UserError(f"{flag} '{path}' is a directory")
+    if not path.parent.is_dir():
+        raise UserError(f"{flag} '{path}': directory '{path.parent}' does not exist")
+    if not os.access(path.parent, os.W_OK | os.X_OK):
+        raise UserError(f"{flag} '{path}': directory '{path.parent}' is not writable")
+    run = Path(run_dir).resolve()
+    if path.parent.resolve() == run and (path.name in RUN_FILES or path.exists()):
+        raise UserError(f"{flag} '{path}' would overwrite a file of the run: "
+                        "write it outside the run directory")
 
 
 def _json_dict(text: str) -> dict:
@@ -54,8 +118,13 @@ def add_config_flags(parser: argparse.ArgumentParser) -> None:
         kw: dict[str, Any] = {"dest": f.name, "default": argparse.SUPPRESS,
                               "help": f.metadata.get("help")}
         default = f.default if f.default is not dataclasses.MISSING else None
-        if f.name in _TUPLE_TYPES:
+        if f.name == "algo":
+            kw["choices"] = ALGOS
+        elif f.name == "seed":
+            kw["type"] = _SEED
+        elif f.name in _TUPLE_TYPES:
             kw["type"] = _tuple_of(_TUPLE_TYPES[f.name], f.name)
+            kw["metavar"] = "A,B,..."
         elif f.name == "env_kwargs":
             kw["type"] = _json_dict
         elif isinstance(default, bool):
@@ -67,12 +136,12 @@ def add_config_flags(parser: argparse.ArgumentParser) -> None:
                         help="distillation only: never sample from the formula (the ablation)")
 
 
-def resolve_config(args: argparse.Namespace) -> Config:
+def resolve_config(args: argparse.Namespace) -> tuple[Config, str | None]:
+    """The run's validated Config, and a note if the schedule was scaled (config.build)."""
     fields = {f.name for f in dataclasses.fields(Config)}
     overrides = {k: v for k, v in vars(args).items() if k in fields}
-    if args.preset:
-        return from_preset(args.preset, **overrides).validate()
-    return Config(**overrides).validate()
+    config, note = build(args.preset or None, overrides)
+    return config.validate(), note
 
 
 def _default_out(config: Config) -> Path:
@@ -115,12 +184,19 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     if getattr(args, "resume", None):
         return cmd_resume(args)
-    config = resolve_config(args)
+    config, note = resolve_config(args)
     agents = registry()
     if config.algo not in agents:
         raise UserError(f"algo '{config.algo}' is not available in this build")
     out = Path(args.out) if args.out else _default_out(config)
+    _check_new_dir(out)
+    if (out / "config.json").exists() and not args.force:
+        raise UserError(f"'{out}' already holds a run: pass --force to overwrite it "
+                        "or choose another --out")
     agent = agents[config.algo](config=config)
+    _make_dir(out)
+    if note:
+        print(f"sreinforce: {note}", file=sys.stderr)
     agent.learn(out=out, progress=not args.quiet, force=args.force)
     _print_summary(out)
     return 0
@@ -154,7 +230,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     from sreinforce.algorithms.base import Agent
 
     agent = Agent.load(args.run_dir)
-    policy = (_symbolic_file(args.run_dir, "policy.json") if args.policy == "symbolic"
+    policy = (_symbolic_file(args.run_dir, args.policy_file) if args.policy == "symbolic"
               else agent.policy("nn"))
     result = agent.evaluate(args.episodes, greedy=args.greedy, policy=policy, seed=args.seed)
     if args.json:
@@ -183,6 +259,8 @@ def _symbolic_file(run_dir: str, name: str):
 
 
 def cmd_export(args: argparse.Namespace) -> int:
+    if args.output:
+        _check_target(Path(args.output), args.run_dir, "--output")
     policy = _symbolic_file(args.run_dir, args.policy_file)
     if args.format == "latex":
         text = policy.latex() + "\n"
@@ -208,8 +286,9 @@ def cmd_play(args: argparse.Namespace) -> int:
 
     from sreinforce.algorithms.rollout import rollout
 
+    _check_target(Path(args.gif), args.run_dir, "--gif", suffix=".gif")
     agent = _load(args.run_dir)
-    policy = (_symbolic_file(args.run_dir, "policy.json") if args.policy == "symbolic"
+    policy = (_symbolic_file(args.run_dir, args.policy_file) if args.policy == "symbolic"
               else agent.policy("nn"))
     env = agent._make_env(render_mode="rgb_array")
     frames = []
@@ -255,9 +334,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     for name, func, text in (("train", cmd_train, "train one run"),
                              ("demo", cmd_demo, "a few-minute S-REINFORCE run on CartPole")):
-        p = sub.add_parser(name, help=text)
+        p = sub.add_parser(name, help=text, description=text)
         if name == "train":
-            p.add_argument("--preset", choices=sorted(PRESETS), default=None)
+            p.add_argument("--preset", choices=sorted(PRESETS), default=None,
+                           help="start from a preset (see 'sreinforce presets'); flags override")
         p.add_argument("--out", default=None, help="run directory (default: runs/<name>-...)")
         p.add_argument("--force", action="store_true", help="overwrite an existing run in --out")
         if name == "train":
@@ -270,35 +350,49 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("presets", help="list presets and their key settings")
     p.set_defaults(func=cmd_presets)
 
-    p = sub.add_parser("evaluate", help="evaluate a trained run on fresh episodes")
-    p.add_argument("run_dir")
-    p.add_argument("--policy", choices=("nn", "symbolic"), default="nn")
+    policy_file = dict(default="policy.json",
+                       help="policy.json (online, default) or policy_distilled.json (offline)")
+    text = "evaluate a trained run on fresh episodes"
+    p = sub.add_parser("evaluate", help=text, description=text)
+    p.add_argument("run_dir", help="a run directory")
+    p.add_argument("--policy", choices=("nn", "symbolic"), default="nn",
+                   help="the network (default) or the formula")
+    p.add_argument("--policy-file", **policy_file)
     p.add_argument("--greedy", action="store_true", help="argmax / mean action")
-    p.add_argument("--episodes", type=int, default=100)
-    p.add_argument("--seed", type=int, default=0, help="seed of the sampling RNG")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--episodes", type=_POSITIVE, default=100,
+                   help="fresh episodes, env seeds 10000+i (default 100)")
+    p.add_argument("--seed", type=_SEED, default=0, help="seed of the sampling RNG")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=cmd_evaluate)
 
-    p = sub.add_parser("export", help="export the symbolic policy")
-    p.add_argument("run_dir")
-    p.add_argument("--format", choices=("latex", "python", "json"), default="python")
-    p.add_argument("--policy-file", default="policy.json",
-                   help="policy.json (online) or policy_distilled.json (offline)")
-    p.add_argument("--output", default=None, help="file to write (default: stdout)")
+    text = "export the symbolic policy"
+    p = sub.add_parser("export", help=text, description=text)
+    p.add_argument("run_dir", help="a run directory")
+    p.add_argument("--format", choices=("latex", "python", "json"), default="python",
+                   help="python: a numpy-only module with act(obs) and probs(obs) / "
+                        "gaussian(obs) (default); latex; json")
+    p.add_argument("--policy-file", **policy_file)
+    p.add_argument("--output", default=None,
+                   help="file to write (default: stdout); never a file of the run itself")
     p.set_defaults(func=cmd_export)
 
-    p = sub.add_parser("play", help="render one episode to a GIF")
-    p.add_argument("run_dir")
-    p.add_argument("--policy", choices=("nn", "symbolic"), default="symbolic")
-    p.add_argument("--greedy", action="store_true")
-    p.add_argument("--gif", required=True)
-    p.add_argument("--seed", type=int, default=0, help="env seed of the episode")
-    p.add_argument("--every", type=int, default=2, help="keep every Nth frame")
+    text = "render one episode to a GIF"
+    p = sub.add_parser("play", help=text, description=text)
+    p.add_argument("run_dir", help="a run directory")
+    p.add_argument("--policy", choices=("nn", "symbolic"), default="symbolic",
+                   help="the formula (default) or the network")
+    p.add_argument("--policy-file", **policy_file)
+    p.add_argument("--greedy", action="store_true", help="argmax / mean action")
+    p.add_argument("--gif", required=True, help="the .gif file to write, outside the run")
+    p.add_argument("--seed", type=_SEED, default=0, help="env seed of the episode")
+    p.add_argument("--every", type=_POSITIVE, default=2, help="keep every Nth frame (default 2)")
     p.set_defaults(func=cmd_play)
 
-    p = sub.add_parser("distill", help="fit formulas offline on states of the trained NN")
-    p.add_argument("run_dir")
-    p.add_argument("--episodes", type=int, default=20, help="NN rollouts to collect states")
+    text = "fit formulas offline on states of the trained NN"
+    p = sub.add_parser("distill", help=text, description=text)
+    p.add_argument("run_dir", help="a run directory (S-REINFORCE or REINFORCE)")
+    p.add_argument("--episodes", type=_POSITIVE, default=20,
+                   help="NN rollouts to collect states (default 20)")
     p.set_defaults(func=cmd_distill)
     from sreinforce.chem.cli import add_commands as _add_chem_commands
     _add_chem_commands(sub)

@@ -9,12 +9,18 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from dataclasses import dataclass, field, fields
 from typing import Any
 
 from sreinforce.errors import UserError
 
 ALGOS = ("reinforce", "s-reinforce")
+SCHEDULED_ALGOS = ("s-reinforce",)
+"""Algorithms that fit formulas on the SR schedule."""
+SCHEDULE = frozenset({"sr_start", "sr_every", "is_start", "is_stop"})
+MAX_SEED = 2**32 - 1
+"""Seeds are 0..2^32-1: numpy's SeedSequence and torch.manual_seed both take them."""
 ACTIVATIONS = ("tanh", "relu", "elu")
 
 
@@ -30,7 +36,7 @@ class Config:
                      default="CartPole-v0")
     env_kwargs: dict = _help("JSON keyword arguments for gymnasium.make", default_factory=dict)
     preset: str | None = _help("preset this config started from", default=None)
-    algo: str = _help("reinforce or s-reinforce", default="reinforce")
+    algo: str = _help("the algorithm: s-reinforce (default) or reinforce", default="s-reinforce")
     seed: int = _help("master seed: every RNG of the run derives from it", default=0)
     episodes: int = _help("number of training episodes (E_max)", default=2000)
     gamma: float = _help("discount factor (not in the paper)", default=0.99)
@@ -112,8 +118,11 @@ class Config:
                            default=10.0)
 
     def validate(self) -> Config:
-        """Raise UserError naming the first bad value."""
+        """Raise UserError naming the first bad value: types first (a config.json is user
+        input too), then ranges."""
+        self._check_types()
         checks = [
+            (0 <= self.seed <= MAX_SEED, f"seed must be in 0..{MAX_SEED}, got {self.seed}"),
             (self.algo in ALGOS, f"algo must be one of {', '.join(ALGOS)}, got '{self.algo}'"),
             (self.episodes > 0, f"episodes must be > 0, got {self.episodes}"),
             (self.lr > 0, f"lr must be > 0, got {self.lr}"),
@@ -159,9 +168,47 @@ class Config:
         for ok, message in checks:
             if not ok:
                 raise UserError(message)
-        if self.algo == "s-reinforce":
+        if self.algo in SCHEDULED_ALGOS:
             self._check_sr()
+            if first_formula_episode(self) is None:
+                raise UserError(
+                    f"no formula would be fitted: the first SR fit (--sr-start {self.sr_start}, "
+                    f"every --sr-every {self.sr_every}) comes too late for --episodes "
+                    f"{self.episodes}; lower --sr-start (e.g. "
+                    f"{max(1, round(self.episodes * 0.2))}) or leave the schedule unset so it "
+                    "scales with --episodes")
         return self
+
+    def _check_types(self) -> None:
+        """Every field has its default's type (ints not bools, floats finite, tuples of the
+        element type); int values are accepted for float fields."""
+        for f in fields(self):
+            value = getattr(self, f.name)
+            default = f.default if f.default is not dataclasses.MISSING else f.default_factory()
+            what = None
+            if f.name == "preset":
+                ok = value is None or isinstance(value, str)
+                what = "a preset name"
+            elif isinstance(default, bool):
+                ok, what = isinstance(value, bool), "true or false"
+            elif isinstance(default, int):
+                ok = isinstance(value, int) and not isinstance(value, bool)
+                what = "an integer"
+            elif isinstance(default, float):
+                ok = (isinstance(value, (int, float)) and not isinstance(value, bool)
+                      and math.isfinite(value))
+                what = "a finite number"
+            elif isinstance(default, str):
+                ok, what = isinstance(value, str), "a string"
+            elif isinstance(default, tuple):
+                kind = type(default[0])
+                ok = isinstance(value, tuple) and all(
+                    isinstance(v, kind) and not isinstance(v, bool) for v in value)
+                what = f"a list of {kind.__name__}"
+            else:
+                ok, what = isinstance(value, dict), "a JSON object"
+            if not ok:
+                raise UserError(f"{f.name} must be {what}, got {value!r:.80}")
 
     def _check_sr(self) -> None:
         """The SR settings, checked now rather than at the first fit hundreds of episodes in."""
@@ -226,8 +273,54 @@ PRESET_NOTES = {
 
 
 def from_preset(name: str, **overrides: Any) -> Config:
-    if name not in PRESETS:
-        raise UserError(f"unknown preset '{name}' (choose from {', '.join(PRESETS)})")
-    values = dict(PRESETS[name], preset=name)
+    """The preset with ``overrides``; its schedule scales with a shorter ``episodes``
+    (`build`)."""
+    return build(name, overrides)[0]
+
+
+def build(preset: str | None, overrides: dict[str, Any]) -> tuple[Config, str | None]:
+    """A Config from a preset (or the defaults) and the fields the user set, and a note.
+
+    When ``episodes`` is shorter than the episodes the schedule was made for (the preset's, or
+    2000) and the user set none of SCHEDULE, the schedule keeps its fractions of the episodes
+    (Table 1: 400, 500, 1800 of 2000; sr_every shrinks only if no fit would be installed) and
+    the note says so. A schedule the user set is kept as given (`validate` refuses one that
+    fits no formula)."""
+    if preset is not None and preset not in PRESETS:
+        raise UserError(f"unknown preset '{preset}' (choose from {', '.join(PRESETS)})")
+    values: dict[str, Any] = dict(PRESETS[preset], preset=preset) if preset else {}
     values.update(overrides)
-    return Config.from_dict(values)
+    config = Config.from_dict(values)
+    if config.algo not in SCHEDULED_ALGOS or SCHEDULE & set(overrides):
+        return config, None
+    base = Config.from_dict(dict(PRESETS[preset]) if preset else {})
+    n = config.episodes
+    if not isinstance(n, int) or isinstance(n, bool) or not 0 < n < base.episodes:
+        return config, None
+    start = max(1, round(n * base.sr_start / base.episodes))
+    is_start = max(start, round(n * base.is_start / base.episodes))
+    is_stop = max(is_start, round(n * base.is_stop / base.episodes))
+    scaled = config.replace(sr_start=start, is_start=is_start, is_stop=is_stop)
+    every = base.sr_every
+    while every > 1 and first_formula_episode(scaled.replace(sr_every=every)) is None:
+        every -= 1
+    scaled = scaled.replace(sr_every=every)
+    note = (f"schedule scaled to --episodes {n} ({base.episodes} for "
+            f"{'preset ' + preset if preset else 'the defaults'}): sr_start {start}, "
+            f"is_start {is_start}, is_stop {is_stop}"
+            + (f", sr_every {every}" if every != base.sr_every else "")
+            + "; set --sr-start/--is-start/--is-stop to choose")
+    return scaled, note
+
+
+def first_formula_episode(config: Config) -> int | None:
+    """The first episode whose formula becomes the symbolic policy: the fit of episode E
+    (E >= sr_start, E % sr_every == 0) is installed at E + sr_every, or at the end if E is the
+    last episode; None if no fit ever is."""
+    k, n = config.sr_every, config.episodes
+    if not all(isinstance(v, int) and v > 0 for v in (k, n, config.sr_start)):
+        return None
+    first = -(-config.sr_start // k) * k
+    if first + k <= n:
+        return first + k
+    return n if n % k == 0 and n >= config.sr_start else None

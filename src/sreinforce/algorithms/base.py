@@ -24,7 +24,7 @@ from sreinforce import __version__
 from sreinforce.algorithms.losses import mc_loss_grad, normalize, returns_to_go
 from sreinforce.algorithms.optim import FlatAdam
 from sreinforce.algorithms.rollout import Trajectory, episode_rng, episode_seed, evaluate, rollout
-from sreinforce.config import Config, from_preset
+from sreinforce.config import Config, build, from_preset
 from sreinforce.envs import make_env, space_info
 from sreinforce.errors import Interrupted, UserError
 from sreinforce.policies.nn import PolicyNet, ValueNet
@@ -50,7 +50,7 @@ class Agent:
     def __init__(self, env: str = "CartPole-v0", seed: int = 0, *, config: Config | None = None,
                  **kwargs: Any) -> None:
         if config is None:
-            config = Config(env=env, seed=seed, algo=self.algo, **kwargs)
+            config = build(None, dict(env=env, seed=seed, algo=self.algo, **kwargs))[0]
         self.config = config.replace(algo=self.algo).validate()
         torch.set_num_threads(self.config.torch_threads)
         self.env = self._make_env()
@@ -350,6 +350,7 @@ class Agent:
             cls = registry()[config.algo]
         agent = cls(config=config)
         state = read_checkpoint(run_dir)
+        model = read_model(run_dir)  # checked even beside a checkpoint: never silently ignored
         if state is not None:
             try:
                 agent._restore(state)
@@ -357,8 +358,12 @@ class Agent:
                 raise UserError(f"'{run_dir / CHECKPOINT}' does not fit this run or this "
                                 f"sreinforce ({type(exc).__name__}: "
                                 f"{str(exc).strip().splitlines()[0]})") from None
-        elif (run_dir / "model.pt").exists():
-            agent.net.load_state_dict(torch.load(run_dir / "model.pt", weights_only=True))
+        elif model is not None:
+            try:
+                agent.net.load_state_dict(model)
+            except (TypeError, AttributeError, ValueError, RuntimeError) as exc:
+                raise UserError(f"'{run_dir / 'model.pt'}' does not fit this run "
+                                f"({type(exc).__name__})") from None
         else:
             raise UserError(f"'{run_dir}' has no checkpoint.pt or model.pt to load")
         agent._load_extra(run_dir)
@@ -441,6 +446,22 @@ def read_checkpoint(run_dir: Path) -> dict[str, Any] | None:
                         "over") from None
 
 
+def read_model(run_dir: Path) -> dict[str, Any] | None:
+    """model.pt's state_dict, None if absent; UserError if it is not one."""
+    path = Path(run_dir) / "model.pt"
+    if not path.exists():
+        return None
+    try:
+        model = torch.load(path, weights_only=True)
+    except Exception as exc:  # torch raises many types for a damaged file
+        raise UserError(f"'{path}' is corrupt ({type(exc).__name__}): delete it to load the "
+                        "run from checkpoint.pt, or train again") from None
+    if not isinstance(model, dict) or not all(isinstance(v, torch.Tensor)
+                                              for v in model.values()):
+        raise UserError(f"'{path}' is not a network state_dict")
+    return model
+
+
 class _StopOnSigint:
     """While training into a run directory, Ctrl-C sets ``stop`` instead of raising, so the
     loop can finish the episode and checkpoint a consistent state."""
@@ -470,12 +491,19 @@ def load_config(run_dir: Path) -> Config:
         record = read_json(path)
         version = record["format_version"]
         config = Config.from_dict(record["config"])
-    except (ValueError, KeyError, TypeError) as exc:
-        raise UserError(f"'{path}' is corrupt or incompatible: {exc}") from None
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise UserError(f"'{path}' is corrupt or incompatible: "
+                        f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}"
+                        ) from None
+    if not isinstance(version, int) or isinstance(version, bool):
+        raise UserError(f"'{path}' is corrupt or incompatible: format_version {version!r:.40}")
     if version > FORMAT_VERSION:
         raise UserError(f"'{path}' has format_version {version}, newer than this sreinforce "
                         f"({FORMAT_VERSION}): upgrade sreinforce")
-    return config
+    try:
+        return config.validate()
+    except UserError as exc:
+        raise UserError(f"'{path}' is corrupt or incompatible: {exc}") from None
 
 
 class _Progress:
