@@ -33,7 +33,8 @@ def test_user_errors_are_one_line_exit_2(argv, needle, capsys):
 
 def test_cli_train_writes_run_dir_and_refuses_to_overwrite(tmp_path, capsys):
     out = tmp_path / "run"
-    args = ["train", "--preset", "cartpole", "--episodes", "20", "--eval-episodes", "2",
+    args = ["train", "--algo", "reinforce", "--preset", "cartpole",
+            "--episodes", "20", "--eval-episodes", "2",
             "--out", str(out), "--quiet", "--hidden", "32", "--gamma", "0.98"]
     assert main(args) == 0
     cfg = json.loads((out / "config.json").read_text())["config"]
@@ -61,7 +62,8 @@ def test_console_script_runs():
 
 def test_tensorboard_option_writes_event_file(tmp_path):
     out = tmp_path / "tb"
-    assert main(["train", "--preset", "cartpole", "--episodes", "5", "--eval-episodes", "1",
+    assert main(["train", "--algo", "reinforce", "--preset", "cartpole",
+                 "--episodes", "5", "--eval-episodes", "1",
                  "--tensorboard", "--quiet", "--out", str(out)]) == 0
     events = list((out / "tensorboard").glob("events.out.tfevents.*"))
     assert events and events[0].stat().st_size > 0
@@ -103,7 +105,8 @@ def test_env_nan_stops_with_checkpoint_and_message(tmp_path, capsys):
     gym.register("NanCartPole-v0", entry_point=lambda **kw: NanCartPole(
         gym.make("CartPole-v1", **kw).unwrapped), max_episode_steps=200)
     out = tmp_path / "nan"
-    assert main(["train", "--env", "NanCartPole-v0", "--episodes", "10", "--quiet",
+    assert main(["train", "--algo", "reinforce", "--env", "NanCartPole-v0",
+                 "--episodes", "10", "--quiet",
                  "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1

@@ -65,7 +65,8 @@ def test_distill_writes_distilled_policy(run_dir, capsys):
 
 
 def test_symbolic_errors_are_one_line(tmp_path, capsys):
-    assert main(["train", "--preset", "cartpole", "--episodes", "5", "--eval-episodes", "1",
+    assert main(["train", "--algo", "reinforce", "--preset", "cartpole",
+                 "--episodes", "5", "--eval-episodes", "1",
                  "--out", str(tmp_path / "r"), "--quiet"]) == 0
     capsys.readouterr()
     assert main(["export", str(tmp_path / "r")]) == 2

@@ -52,7 +52,8 @@ def test_sigkill_then_resume_is_byte_identical(mode, tmp_path):
 
 def test_resume_rejects_changed_flags_and_bad_dirs(tmp_path, capsys):
     out = tmp_path / "r"
-    args = ["train", "--preset", "cartpole", "--episodes", "20", "--eval-episodes", "1",
+    args = ["train", "--algo", "reinforce", "--preset", "cartpole",
+            "--episodes", "20", "--eval-episodes", "1",
             "--checkpoint-every", "5", "--quiet", "--out", str(out)]
     assert main(args) == 0
     capsys.readouterr()
@@ -73,7 +74,8 @@ def test_resume_rejects_changed_flags_and_bad_dirs(tmp_path, capsys):
 
 def test_resume_extends_episodes_like_one_long_run(tmp_path):
     short, long = tmp_path / "short", tmp_path / "long"
-    args = ["train", "--preset", "cartpole", "--eval-episodes", "1", "--quiet", "--seed", "2"]
+    args = ["train", "--algo", "reinforce", "--preset", "cartpole",
+            "--eval-episodes", "1", "--quiet", "--seed", "2"]
     assert main(args + ["--episodes", "40", "--out", str(long)]) == 0
     assert main(args + ["--episodes", "25", "--out", str(short)]) == 0
     assert main(["train", "--resume", str(short), "--episodes", "40", "--quiet"]) == 0
@@ -83,7 +85,8 @@ def test_resume_extends_episodes_like_one_long_run(tmp_path):
 
 def test_annealed_run_cannot_be_extended_but_resumes(tmp_path, capsys):
     out = tmp_path / "a"
-    args = ["train", "--preset", "cartpole", "--eval-episodes", "1", "--quiet", "--anneal-lr"]
+    args = ["train", "--algo", "reinforce", "--preset", "cartpole",
+            "--eval-episodes", "1", "--quiet", "--anneal-lr"]
     assert main(args + ["--episodes", "20", "--out", str(out)]) == 0
     before = (out / "metrics.csv").read_bytes()
     assert main(["train", "--resume", str(out), "--episodes", "40", "--quiet"]) == 2
@@ -95,8 +98,9 @@ def test_annealed_run_cannot_be_extended_but_resumes(tmp_path, capsys):
 
 def test_sigint_checkpoints_and_says_how_to_resume(tmp_path):
     out = tmp_path / "r"
-    proc = subprocess.Popen([sys.executable, "-m", "sreinforce.cli", "train", "--preset",
-                             "cartpole", "--episodes", "100000", "--quiet", "--out", str(out)],
+    proc = subprocess.Popen([sys.executable, "-m", "sreinforce.cli", "train", "--algo",
+                             "reinforce", "--preset", "cartpole", "--episodes", "100000",
+                             "--quiet", "--out", str(out)],
                             stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 60
     while _rows(out / "metrics.csv") < 30:
@@ -141,7 +145,8 @@ def test_experiment_resumes_an_interrupted_run_from_its_checkpoint(tmp_path):
 
 def test_checkpoint_from_another_run_is_a_one_line_error(tmp_path, capsys):
     out = tmp_path / "r"
-    assert main(["train", "--preset", "cartpole", "--episodes", "5", "--eval-episodes", "1",
+    assert main(["train", "--algo", "reinforce", "--preset", "cartpole",
+                 "--episodes", "5", "--eval-episodes", "1",
                  "--quiet", "--out", str(out)]) == 0
     torch.save({"net": {}, "episode": 3}, out / "checkpoint.pt")
     capsys.readouterr()
@@ -153,7 +158,8 @@ def test_checkpoint_from_another_run_is_a_one_line_error(tmp_path, capsys):
 def test_value_baseline_resumes_byte_identical(tmp_path):
     """The value network and its optimizer are in the checkpoint: resume = one long run."""
     short, long = tmp_path / "short", tmp_path / "long"
-    args = ["train", "--preset", "cartpole", "--eval-episodes", "1", "--quiet", "--seed", "4",
+    args = ["train", "--algo", "reinforce", "--preset", "cartpole",
+            "--eval-episodes", "1", "--quiet", "--seed", "4",
             "--baseline", "value", "--normalize-returns"]
     assert main(args + ["--episodes", "30", "--out", str(long)]) == 0
     assert main(args + ["--episodes", "12", "--out", str(short)]) == 0
