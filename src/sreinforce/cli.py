@@ -16,6 +16,7 @@ from typing import Any
 
 from sreinforce.config import ALGOS, MAX_SEED, PRESET_NOTES, PRESETS, Config, build
 from sreinforce.errors import Interrupted, UserError
+from sreinforce.runio import check_new_dir, make_dir
 
 _TUPLE_TYPES = {"hidden": int, "sr_functions": str}
 
@@ -60,26 +61,6 @@ RUN_FILES = ("config.json", "metrics.csv", "timing.csv", "sr_fits.csv", "model.p
              "checkpoint.pt", "policy.json", "policy_distilled.json", "distill.json",
              "summary.json")
 """What a run directory holds (docs/run-format.md): never overwritten by export or play."""
-
-
-def _check_new_dir(out: Path) -> None:
-    """``out`` can be a run directory: a directory or nothing, under a writable directory."""
-    if out.exists() and not out.is_dir():
-        raise UserError(f"--out '{out}' is a file, not a directory")
-    parent = out
-    while not parent.exists():
-        parent = parent.parent
-    if not parent.is_dir():
-        raise UserError(f"--out '{out}': '{parent}' is a file, not a directory")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise UserError(f"--out '{out}': '{parent}' is not writable")
-
-
-def _make_dir(out: Path) -> None:
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UserError(f"cannot create --out '{out}': {exc.strerror or exc}") from None
 
 
 def _check_target(path: Path, run_dir: str, flag: str, suffix: str | None = None) -> None:
@@ -189,12 +170,12 @@ def cmd_train(args: argparse.Namespace) -> int:
     if config.algo not in agents:
         raise UserError(f"algo '{config.algo}' is not available in this build")
     out = Path(args.out) if args.out else _default_out(config)
-    _check_new_dir(out)
+    check_new_dir(out)
     if (out / "config.json").exists() and not args.force:
         raise UserError(f"'{out}' already holds a run: pass --force to overwrite it "
                         "or choose another --out")
     agent = agents[config.algo](config=config)
-    _make_dir(out)
+    make_dir(out)
     if note:
         print(f"sreinforce: {note}", file=sys.stderr)
     agent.learn(out=out, progress=not args.quiet, force=args.force)

@@ -14,11 +14,33 @@ import os
 from pathlib import Path
 from typing import Any
 
+from sreinforce.errors import UserError
+
 FORMAT_VERSION = 1
 METRICS_COLUMNS = ("episode", "return", "length", "loss", "sampler",
                    "is_ratio_mean", "is_ratio_max", "is_ess", "is_clip_frac")
 TIMING_COLUMNS = ("episode", "wall_seconds", "steps_per_second", "rollout_seconds",
                   "update_seconds", "sr_wait_seconds")
+
+
+def check_new_dir(out: Path) -> None:
+    """``out`` can be a run directory: a directory or nothing, under a writable directory."""
+    if out.exists() and not out.is_dir():
+        raise UserError(f"--out '{out}' is a file, not a directory")
+    parent = out
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise UserError(f"--out '{out}': '{parent}' is a file, not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UserError(f"--out '{out}': '{parent}' is not writable")
+
+
+def make_dir(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f"cannot create --out '{out}': {exc.strerror or exc}") from None
 
 
 def atomic_write(path: Path, data: bytes | str) -> None:

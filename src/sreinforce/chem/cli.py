@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import json
+import dataclasses
 import sys
 from pathlib import Path
 
 from sreinforce.errors import UserError
+from sreinforce.runio import check_new_dir
 
 DATA = Path(__file__).parent / "data"
 
@@ -60,15 +61,49 @@ def cmd_pretrain(args: argparse.Namespace) -> int:
     return 0
 
 
+_SCHEDULE = ("sr_start", "sr_every", "is_start")
+
+
+def scaled_schedule(config, given: set[str]):
+    """S-ReLeaSE's schedule (5, every 5, IS from 11, of 50 iterations) kept as fractions of a
+    shorter ``n_iterations`` when the user set none of it; returns (config, note or None).
+    sr_every shrinks only if no fit would fall inside the run."""
+    from sreinforce.chem.train import ReleaseConfig, first_fit_iteration
+
+    base = ReleaseConfig()
+    n = config.n_iterations
+    if (config.algo != "s-release" or set(_SCHEDULE) & given or not isinstance(n, int)
+            or not 0 < n < base.n_iterations):
+        return config, None
+    start = max(1, round(n * base.sr_start / base.n_iterations))
+    is_start = max(start, round(n * base.is_start / base.n_iterations))
+    every = base.sr_every
+    scaled = dataclasses.replace(config, sr_start=start, is_start=is_start, sr_every=every)
+    while every > 1 and first_fit_iteration(scaled) is None:
+        every -= 1
+        scaled = dataclasses.replace(scaled, sr_every=every)
+    return scaled, (f"schedule scaled to --n-iterations {n} ({base.n_iterations} by default): "
+                    f"sr_start {start}, sr_every {every}, is_start {is_start}; set --sr-start/"
+                    "--sr-every/--is-start to choose")
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     _threads()
     from sreinforce.chem.train import ReleaseConfig, run
 
-    config = ReleaseConfig(**{k: v for k, v in vars(args).items()
-                              if k in ReleaseConfig.__dataclass_fields__ and v is not None})
+    given = {k: v for k, v in vars(args).items()
+             if k in ReleaseConfig.__dataclass_fields__ and v is not None}
+    config, note = scaled_schedule(ReleaseConfig(**given), set(given))
+    config.validate()
+    check_new_dir(Path(args.out))
+    if note:
+        print(f"sreinforce: {note}", file=sys.stderr)
     summary = run(config, Path(args.out), generator=args.generator, compare=args.compare)
-    print(json.dumps({k: summary[k] for k in ("algo", "final_reward", "after")}, indent=1))
-    print(f"run directory: {args.out}")
+    after = summary["after"]
+    print(f"{summary['algo']}: final policy reward {summary['final_reward']:.2f}; after "
+          f"fine-tuning: {after['validity']:.1%} valid, {after['in_range_rdkit']:.1%} in range "
+          f"(RDKit logP)")
+    print(f"run directory: {args.out} (summary.json, report.md)")
     return 0
 
 
@@ -129,8 +164,16 @@ def add_commands(sub) -> None:
                         "default 0 = off)")
     p.add_argument("--anneal-lr", action="store_true", default=None,
                    help="decay the learning rate linearly to 0 over the fine-tuning steps")
-    p.add_argument("--sr-generations", type=int, default=None)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--sr-generations", type=int, default=None,
+                   help="GP generations per fit (s-release; default 50)")
+    p.add_argument("--sr-start", type=int, default=None,
+                   help="first iteration that fits the formulas (s-release; default 5 of 50, "
+                        "scaled with a shorter --n-iterations)")
+    p.add_argument("--sr-every", type=int, default=None,
+                   help="fit and IS period in iterations (s-release; default 5)")
+    p.add_argument("--is-start", type=int, default=None,
+                   help="first iteration with an IS step (s-release; default 11 of 50, scaled)")
+    p.add_argument("--seed", type=int, default=0, help="seed of every RNG of the run")
     p.set_defaults(func=_guarded(cmd_train))
 
 

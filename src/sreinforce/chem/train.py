@@ -28,6 +28,7 @@ from sreinforce.algorithms.losses import is_loss
 from sreinforce.chem.generator import StackGRU
 from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy
 from sreinforce.chem.vocab import END_ID, decode, in_alphabet, pad_ids
+from sreinforce.config import MAX_SEED
 from sreinforce.errors import UserError
 from sreinforce.runio import CsvLog, write_json
 from sreinforce.symbolic.expression import Expression
@@ -115,6 +116,17 @@ class ReleaseConfig:
     """Free-form notes stored with the config."""
 
     def validate(self) -> ReleaseConfig:
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if isinstance(f.default, float) and not (
+                    isinstance(value, (int, float)) and not isinstance(value, bool)
+                    and math.isfinite(value)):
+                raise UserError(f"{f.name} must be a finite number, got {value!r:.80}")
+            if isinstance(f.default, int) and not isinstance(f.default, bool) and (
+                    not isinstance(value, int) or isinstance(value, bool)):
+                raise UserError(f"{f.name} must be an integer, got {value!r:.80}")
+        if not 0 <= self.seed <= MAX_SEED:
+            raise UserError(f"seed must be in 0..{MAX_SEED}, got {self.seed}")
         if self.algo not in ("release", "s-release"):
             raise UserError(f"algo must be release or s-release, got '{self.algo}'")
         if self.predictor not in ("crippen", "experimental"):
@@ -133,6 +145,12 @@ class ReleaseConfig:
             raise UserError(f"kl_coef must be >= 0, got {self.kl_coef}")
         if not (self.lr > 0 and math.isfinite(self.lr)):
             raise UserError(f"lr must be > 0, got {self.lr}")
+        if self.algo == "s-release" and first_fit_iteration(self) is None:
+            raise UserError(
+                f"no formula would be fitted: the first SR fit (--sr-start {self.sr_start}, "
+                f"every --sr-every {self.sr_every}) comes after the last iteration "
+                f"(--n-iterations {self.n_iterations}); lower --sr-start or leave the schedule "
+                "unset so it scales with --n-iterations")
         return self
 
     def sr_params(self) -> dict[str, Any]:
@@ -142,6 +160,13 @@ class ReleaseConfig:
                     p_hoist_mutation=self.sr_p_hoist, p_point_mutation=self.sr_p_point,
                     parsimony_coefficient=self.sr_parsimony,
                     function_set=tuple(self.sr_functions), max_length=self.sr_max_length)
+
+
+def first_fit_iteration(config: ReleaseConfig) -> int | None:
+    """The first iteration it >= sr_start with it % sr_every == 0 within the run, or None."""
+    k = config.sr_every
+    first = -(-config.sr_start // k) * k
+    return first if first <= config.n_iterations else None
 
 
 def logp_reward(predict: Callable[[list[str]], np.ndarray], config: ReleaseConfig) -> RewardFn:
