@@ -155,9 +155,9 @@ def test_warm_start_rejects_wrong_width():
     ("change", "match"),
     [
         ({"X": "nan"}, "X contains NaN"),
-        ({"y": "inf"}, "y contains NaN or inf"),
-        ({"rows": 1}, "at least 2 rows"),
-        ({"y_len": 5}, "rows but y has"),
+        ({"y": "inf"}, "Input y contains infinity"),  # sklearn's own messages
+        ({"rows": 1}, "a minimum of 2 is required"),
+        ({"y_len": 5}, "inconsistent numbers of samples"),
         ({"params": {"function_set": ("add", "tan")}}, "unknown function.*'tan'.*valid: add"),
         ({"params": {"p_crossover": 1.5}}, "p_crossover must be a probability"),
         ({"params": {"p_crossover": 0.9, "p_point_mutation": 0.2}}, "> 1"),

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from sreinforce.symbolic._engine import EngineResult
+from sreinforce.symbolic._engine import Backend, EngineResult
 from sreinforce.symbolic.expression import Call, Const, Node, Var
 from sreinforce.symbolic.functions import FUNCTIONS
 
@@ -133,3 +133,7 @@ def fit(
         evaluations=evaluations,
         generations=len(est.run_details_["generation"]),
     )
+
+
+BACKEND = Backend("gplearn", SUPPORTED, fit, linear_scaling=False, trust_best=True,
+                  optimizer=False)

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from sreinforce.symbolic._engine import EngineResult
+from sreinforce.symbolic._engine import Backend, EngineResult
 from sreinforce.symbolic.expression import Call, Const, Node, Var
 
 _NAME_TO_OP = {
@@ -181,3 +181,6 @@ def fit(
         evaluations=evaluations,
         generations=est.stats_["generations"],
     )
+
+
+BACKEND = Backend("operon", SUPPORTED, fit, linear_scaling=True, trust_best=False, optimizer=True)

@@ -14,38 +14,11 @@ from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.utils.validation import check_is_fitted, validate_data
 
-from sreinforce.symbolic import _gplearn, _operon
+from sreinforce.symbolic.backends import BACKENDS
 from sreinforce.symbolic.expression import Call, Const, Expression, Node, default_names
 from sreinforce.symbolic.functions import FUNCTIONS, check_function_set
-
-BACKENDS = ("operon", "gplearn")
-
-
-def check_xy(X: Any, y: Any) -> tuple[np.ndarray, np.ndarray]:
-    """X as (n, d) float64 and y as (n,) float64, or ValueError naming the problem."""
-    try:
-        X = np.asarray(X, dtype=np.float64)
-        y = np.asarray(y, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"X and y must be numeric arrays: {exc}") from exc
-    if X.ndim != 2:
-        raise ValueError(f"X must be 2-D (n_samples, n_features), got shape {X.shape}")
-    if y.ndim == 2 and y.shape[1] == 1:
-        y = y[:, 0]
-    if y.ndim != 1:
-        raise ValueError(f"y must be 1-D (n_samples,), got shape {y.shape}")
-    if X.shape[0] != y.shape[0]:
-        raise ValueError(f"X has {X.shape[0]} rows but y has {y.shape[0]}")
-    if X.shape[0] < 2:
-        raise ValueError(f"need at least 2 rows to fit, got {X.shape[0]}")
-    if X.shape[1] < 1:
-        raise ValueError("X must have at least one column")
-    if not np.all(np.isfinite(X)):
-        raise ValueError("X contains NaN or inf")
-    if not np.all(np.isfinite(y)):
-        raise ValueError("y contains NaN or inf")
-    return X, y
 
 
 def scores(expr: Expression, X: np.ndarray, y: np.ndarray) -> dict[str, Any]:
@@ -210,6 +183,7 @@ class SymbolicRegressor(RegressorMixin, BaseEstimator):
     def _checked_params(self) -> dict[str, Any]:
         if self.backend not in BACKENDS:
             raise ValueError(f"unknown backend {self.backend!r}; valid: {', '.join(BACKENDS)}")
+        backend = BACKENDS[self.backend]
         p = self.get_params()
         for name, low in (("population_size", 2), ("generations", 1), ("tournament_size", 1),
                           ("max_length", 3), ("optimizer_iterations", 0)):
@@ -233,15 +207,15 @@ class SymbolicRegressor(RegressorMixin, BaseEstimator):
         if not isinstance(c, Real) or not np.isfinite(c) or c < 0:
             raise ValueError(f"parsimony_coefficient must be a finite number >= 0, got {c!r}")
         functions = check_function_set(self.function_set)
-        supported = _operon.SUPPORTED if self.backend == "operon" else _gplearn.SUPPORTED
-        missing = [f for f in functions if f not in supported]
+        missing = [f for f in functions if f not in backend.supported]
         if missing:
             raise ValueError(
                 f"function(s) {', '.join(missing)} not available with backend {self.backend!r}; "
-                f"available: {', '.join(sorted(supported))}"
+                f"available: {', '.join(sorted(backend.supported))}"
             )
-        if self.backend == "gplearn" and self.optimizer_iterations:
-            raise ValueError("optimizer_iterations > 0 needs backend='operon' (gplearn has none)")
+        if self.optimizer_iterations and not backend.optimizer:
+            raise ValueError(f"optimizer_iterations > 0 is not available with backend "
+                             f"{self.backend!r}")
         rs = self.random_state
         if rs is not None and (not isinstance(rs, Integral) or isinstance(rs, bool) or rs < 0):
             raise ValueError(f"random_state must be None or an integer >= 0, got {rs!r}")
@@ -271,9 +245,14 @@ class SymbolicRegressor(RegressorMixin, BaseEstimator):
 
     # ------------------------------------------------------------------ fit / predict
     def fit(self, X: Any, y: Any) -> SymbolicRegressor:
-        """Evolve formulas for y ~ f(X); returns self."""
+        """Evolve formulas for y ~ f(X); returns self. X and y are checked the sklearn way
+        (2-D numeric X, finite, same length, at least 2 samples, no sparse input)."""
         params = self._checked_params()
-        X, y = check_xy(X, y)
+        X, y = validate_data(self, X, y, dtype=np.float64, y_numeric=True, order="C",
+                             ensure_min_samples=2)
+        # writable C copies: pyoperon evaluates a read-only array in float32 and then fails
+        X, y = (np.require(a, np.float64, ["C", "W", "O"]) for a in (X, y))
+        backend = BACKENDS[self.backend]
         names = self._names(X.shape[1])
         warm = self._warm(X.shape[1])
         seed = (
@@ -285,14 +264,12 @@ class SymbolicRegressor(RegressorMixin, BaseEstimator):
         if np.ptp(y) == 0:
             const = Expression(Const(float(y[0])), names)
             self._finish([(const, scores(const, X, y))], const, None, 0, 0, seed, start)
-            self.n_features_in_ = X.shape[1]
             return self
-        if self.backend == "operon":
-            seeds = [_strip_scaling(e.root) for e in warm]
-            result = _operon.fit(X, y, params, seed, seeds)
+        if backend.linear_scaling:
+            result = backend.fit(X, y, params, seed, [_strip_scaling(e.root) for e in warm])
             raw = [Expression(_linear_fold(c, X, y, names), names) for c in result.candidates]
         else:
-            result = _gplearn.fit(X, y, params, seed, [e.root for e in warm])
+            result = backend.fit(X, y, params, seed, [e.root for e in warm])
             raw = [Expression(c, names) for c in result.candidates]
         best = Expression(result.best, names)
         pool = {e.to_json()["infix"] + repr(e.root): e for e in [best, *raw, *warm]}
@@ -301,16 +278,15 @@ class SymbolicRegressor(RegressorMixin, BaseEstimator):
         if self.polish:
             polished = [polish_constants(e, X, y) for e, _ in front]
             front = pareto_front(entries + [(e, scores(e, X, y)) for e in polished])
-        if self.backend == "operon" or warm:
+        if backend.trust_best and not warm:
+            chosen = best
+        else:
             chosen = min(
                 front,
                 key=lambda e: (1.0 - e[1]["r2"]) + self.parsimony_coefficient * e[1]["complexity"],
             )[0]
-        else:
-            chosen = best
         self._finish(front, chosen, result.engine, result.evaluations, result.generations,
                      seed, start)
-        self.n_features_in_ = X.shape[1]
         return self
 
     def _finish(self, front: list[tuple[Expression, dict[str, Any]]], chosen: Expression,
@@ -327,21 +303,15 @@ class SymbolicRegressor(RegressorMixin, BaseEstimator):
             "fit_time_s": time.perf_counter() - start,
         }
 
-    def _check_fitted(self) -> None:
-        if not hasattr(self, "expression_"):
-            raise ValueError("this SymbolicRegressor is not fitted yet; call fit(X, y) first")
-
     def predict(self, X: Any) -> np.ndarray:
         """``expression_`` evaluated by our evaluator, float64 of shape (n,)."""
-        self._check_fitted()
-        X = np.asarray(X, dtype=np.float64)
-        if X.ndim != 2 or X.shape[1] != self.n_features_in_:
-            raise ValueError(f"X must have shape (n, {self.n_features_in_}), got {X.shape}")
+        check_is_fitted(self, "expression_")
+        X = validate_data(self, X, dtype=np.float64, reset=False)
         return np.asarray(self.expression_.evaluate(X), dtype=np.float64)
 
     def select(self, complexity: int) -> Expression:
         """The Pareto-front expression with the largest complexity <= ``complexity``."""
-        self._check_fitted()
+        check_is_fitted(self, "expression_")
         fitting = [e for e, s in self.pareto_ if s["complexity"] <= complexity]
         if not fitting:
             simplest = self.pareto_[0][1]["complexity"]
