@@ -37,7 +37,7 @@ from sreinforce.algorithms.rollout import (
     rollout,
 )
 from sreinforce.algorithms.rundir import CHECKPOINT, RunDir
-from sreinforce.config import Config, from_preset
+from sreinforce.config import Config, build, from_preset
 from sreinforce.envs import make_env, space_info
 from sreinforce.errors import UserError
 from sreinforce.policies.nn import PolicyNet, ValueNet
@@ -55,7 +55,7 @@ class Agent:
     def __init__(self, env: str = "CartPole-v0", seed: int = 0, *, config: Config | None = None,
                  **kwargs: Any) -> None:
         if config is None:
-            config = Config(env=env, seed=seed, algo=self.algo, **kwargs)
+            config = build(None, dict(env=env, seed=seed, algo=self.algo, **kwargs))[0]
         self.config = config.replace(algo=self.algo).validate()
         torch.set_num_threads(self.config.torch_threads)
         self.env = self.make_env()
@@ -354,6 +354,7 @@ class Agent:
                             "with sreinforce.algorithms.load")
         agent = cls(config=config)
         state = run.read_checkpoint()
+        model = run.read_model()  # checked even beside a checkpoint: never silently ignored
         if state is not None:
             try:
                 agent._restore(state)
@@ -361,8 +362,12 @@ class Agent:
                 raise UserError(f"'{run.path / CHECKPOINT}' does not fit this run or this "
                                 f"sreinforce ({type(exc).__name__}: "
                                 f"{str(exc).strip().splitlines()[0]})") from None
-        elif (run.path / "model.pt").exists():
-            agent.net.load_state_dict(torch.load(run.path / "model.pt", weights_only=True))
+        elif model is not None:
+            try:
+                agent.net.load_state_dict(model)
+            except (TypeError, AttributeError, ValueError, RuntimeError) as exc:
+                raise UserError(f"'{run.path / 'model.pt'}' does not fit this run "
+                                f"({type(exc).__name__})") from None
         else:
             raise UserError(f"'{run_dir}' has no checkpoint.pt or model.pt to load")
         agent._load_extra(run.path)

@@ -96,6 +96,21 @@ class RunDir:
             raise UserError(f"'{path}' is corrupt ({type(exc).__name__}): delete it to start "
                             "over") from None
 
+    def read_model(self) -> dict[str, Any] | None:
+        """model.pt's state_dict, None if absent; UserError if it is not one."""
+        path = self.path / "model.pt"
+        if not path.exists():
+            return None
+        try:
+            model = torch.load(path, weights_only=True)
+        except Exception as exc:  # torch raises many types for a damaged file
+            raise UserError(f"'{path}' is corrupt ({type(exc).__name__}): delete it to load the "
+                            "run from checkpoint.pt, or train again") from None
+        if not isinstance(model, dict) or not all(isinstance(v, torch.Tensor)
+                                                  for v in model.values()):
+            raise UserError(f"'{path}' is not a network state_dict")
+        return model
+
     def read_config(self) -> Config:
         path = self.path / "config.json"
         if not path.exists():
@@ -104,12 +119,19 @@ class RunDir:
             record = read_json(path)
             version = record["format_version"]
             config = Config.from_dict(record["config"])
-        except (ValueError, KeyError, TypeError) as exc:
-            raise UserError(f"'{path}' is corrupt or incompatible: {exc}") from None
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise UserError(f"'{path}' is corrupt or incompatible: "
+                            f"{str(exc).splitlines()[0] if str(exc) else type(exc).__name__}"
+                            ) from None
+        if not isinstance(version, int) or isinstance(version, bool):
+            raise UserError(f"'{path}' is corrupt or incompatible: format_version {version!r:.40}")
         if version > FORMAT_VERSION:
             raise UserError(f"'{path}' has format_version {version}, newer than this "
                             f"sreinforce ({FORMAT_VERSION}): upgrade sreinforce")
-        return config
+        try:
+            return config.validate()
+        except UserError as exc:
+            raise UserError(f"'{path}' is corrupt or incompatible: {exc}") from None
 
     def truncate_logs(self, state: dict[str, Any]) -> None:
         """Cut every log back to its length at checkpoint ``state``; drop summary.json."""

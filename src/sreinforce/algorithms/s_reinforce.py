@@ -27,8 +27,8 @@ from sreinforce.algorithms.losses import is_loss_grad
 from sreinforce.algorithms.rollout import Trajectory
 from sreinforce.algorithms.rundir import RunDir
 from sreinforce.errors import UserError
-from sreinforce.policies.symbolic import SymbolicPolicy
-from sreinforce.runio import read_json, write_json
+from sreinforce.policies.symbolic import SymbolicPolicy, load_policy
+from sreinforce.runio import write_json
 
 
 class SReinforce(Agent):
@@ -123,4 +123,4 @@ class SReinforce(Agent):
     def _load_extra(self, run_dir: Path) -> None:
         path = run_dir / "policy.json"
         if path.exists():
-            self.symbolic_policy = SymbolicPolicy.from_json(read_json(path))
+            self.symbolic_policy = load_policy(path)
