@@ -13,7 +13,14 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from sreinforce.config import PRESET_NOTES, PRESETS, Config, from_preset
+from sreinforce.config import (
+    PPO_ALGOS,
+    PPO_DEFAULTS,
+    PRESET_NOTES,
+    PRESETS,
+    Config,
+    from_preset,
+)
 from sreinforce.errors import Interrupted, UserError
 
 _TUPLE_TYPES = {"hidden": int, "sr_functions": str}
@@ -72,6 +79,8 @@ def resolve_config(args: argparse.Namespace) -> Config:
     overrides = {k: v for k, v in vars(args).items() if k in fields}
     if args.preset:
         return from_preset(args.preset, **overrides).validate()
+    if overrides.get("algo") in PPO_ALGOS:  # SB3's PPO defaults where no flag says otherwise
+        overrides = {**PPO_DEFAULTS, **overrides}
     return Config(**overrides).validate()
 
 
@@ -145,8 +154,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def cmd_presets(args: argparse.Namespace) -> int:
     for name, values in PRESETS.items():
+        budget = (f"total_steps={values['total_steps']}" if "total_steps" in values
+                  else f"episodes={values['episodes']}")
         print(f"{name:12s} {values['env']:26s} hidden={','.join(map(str, values['hidden']))} "
-              f"lr={values['lr']:g} episodes={values['episodes']}  {PRESET_NOTES[name]}")
+              f"lr={values['lr']:g} {budget}  {PRESET_NOTES[name]}")
     return 0
 
 

@@ -14,7 +14,8 @@ from typing import Any
 
 from sreinforce.errors import UserError
 
-ALGOS = ("reinforce", "s-reinforce")
+ALGOS = ("reinforce", "s-reinforce", "ppo", "s-ppo")
+PPO_ALGOS = ("ppo", "s-ppo")
 ACTIVATIONS = ("tanh", "relu", "elu")
 
 
@@ -110,6 +111,38 @@ class Config:
                              default=0.01)
     is_clip: float = _help("clip IS ratios to at most this; 0 = no clipping (faithful)",
                            default=10.0)
+    # --- PPO and S-PPO only (algo ppo / s-ppo; SB3's names and defaults; docs/ppo.md) ---
+    # For S-PPO, sr_start, sr_every, is_start and is_stop count updates, not episodes.
+    total_steps: int = _help("PPO: env steps over all envs, rounded up to whole rollouts of "
+                             "n_envs x n_steps", default=100_000)
+    n_envs: int = _help("PPO: environments stepped together (a gymnasium vector env)",
+                        default=1)
+    vector_env: str = _help("PPO: 'sync' (one process) or 'async' (a process per env)",
+                            default="sync")
+    n_steps: int = _help("PPO: steps per env per rollout", default=2048)
+    batch_size: int = _help("PPO: minibatch size (at most the rollout)", default=64)
+    n_epochs: int = _help("PPO: passes over each rollout", default=10)
+    gae_lambda: float = _help("PPO: GAE lambda", default=0.95)
+    clip_range: float = _help("PPO: clip range epsilon of the surrogate", default=0.2)
+    anneal_clip: bool = _help("PPO: decay clip_range linearly to 0 over total_steps (the zoo's "
+                              "lin_ clip_range)", default=False)
+    clip_range_vf: float = _help("PPO: clip the value change to +-this; 0 = no value clipping",
+                                 default=0.0)
+    vf_coef: float = _help("PPO: value-loss weight", default=0.5)
+    max_grad_norm: float = _help("PPO: clip the gradient's global norm to this", default=0.5)
+    normalize_advantage: bool = _help("PPO: standardise advantages per minibatch", default=True)
+    target_kl: float = _help("PPO: stop the epochs when the approximate KL passes 1.5x this; "
+                             "0 = never", default=0.0)
+    normalize_obs: bool = _help("PPO: VecNormalize-style running observation normalisation "
+                                "(statistics saved with the model)", default=False)
+    normalize_reward: bool = _help("PPO: VecNormalize-style reward scaling by the running std "
+                                   "of the discounted return", default=False)
+    clip_obs: float = _help("PPO: clip normalised observations to +-this", default=10.0)
+    log_std_init: float = _help("PPO: initial state-independent log-std (Box actions)",
+                                default=0.0)
+    ortho_init: bool = _help("PPO: orthogonal initialisation (SB3's ortho_init)", default=True)
+    sr_min_states: int = _help("S-PPO: fit on at least this many of the latest states, over "
+                               "as many rollouts as it takes", default=2048)
 
     def validate(self) -> Config:
         """Raise UserError naming the first bad value."""
@@ -159,9 +192,43 @@ class Config:
         for ok, message in checks:
             if not ok:
                 raise UserError(message)
-        if self.algo == "s-reinforce":
+        self._check_ppo()
+        if self.algo in ("s-reinforce", "s-ppo"):
             self._check_sr()
         return self
+
+    def _check_ppo(self) -> None:
+        """PPO settings only on PPO runs, and in range there."""
+        if self.algo not in PPO_ALGOS:
+            defaults = Config()
+            for name in PPO_FIELDS:
+                if getattr(self, name) != getattr(defaults, name):
+                    raise UserError(f"--{name.replace('_', '-')} is a PPO setting, but this run's "
+                                    f"algo is {self.algo} (use --algo ppo or s-ppo, or a ppo-* "
+                                    "preset)")
+            return
+        checks = [
+            (self.total_steps > 0, f"total_steps must be > 0, got {self.total_steps}"),
+            (self.n_envs >= 1, f"n_envs must be >= 1, got {self.n_envs}"),
+            (self.vector_env in ("sync", "async"),
+             f"vector_env must be sync or async, got '{self.vector_env}'"),
+            (self.n_steps >= 1, f"n_steps must be >= 1, got {self.n_steps}"),
+            (self.batch_size >= 1, f"batch_size must be >= 1, got {self.batch_size}"),
+            (self.n_epochs >= 1, f"n_epochs must be >= 1, got {self.n_epochs}"),
+            (0 <= self.gae_lambda <= 1, f"gae_lambda must be in [0, 1], got {self.gae_lambda}"),
+            (self.clip_range > 0, f"clip_range must be > 0, got {self.clip_range}"),
+            (self.clip_range_vf >= 0, "clip_range_vf must be >= 0 (0 = no value clipping)"),
+            (self.vf_coef >= 0, f"vf_coef must be >= 0, got {self.vf_coef}"),
+            (self.max_grad_norm > 0, f"max_grad_norm must be > 0, got {self.max_grad_norm}"),
+            (self.target_kl >= 0, "target_kl must be >= 0 (0 = no early stop)"),
+            (self.clip_obs > 0, f"clip_obs must be > 0, got {self.clip_obs}"),
+            (self.sr_min_states >= 1, "sr_min_states must be >= 1"),
+            (self.activation in ("tanh", "relu"), "PPO's activation must be tanh or relu"),
+            (not self.tensorboard, "--tensorboard is not supported by PPO runs"),
+        ]
+        for ok, message in checks:
+            if not ok:
+                raise UserError(message)
 
     def _check_sr(self) -> None:
         """The SR settings, checked now rather than at the first fit hundreds of episodes in."""
@@ -197,6 +264,16 @@ class Config:
         return json.dumps(self.to_dict(), indent=2, sort_keys=True)
 
 
+PPO_FIELDS = ("total_steps", "n_envs", "vector_env", "n_steps", "batch_size", "n_epochs",
+              "gae_lambda", "clip_range", "anneal_clip", "clip_range_vf", "vf_coef",
+              "max_grad_norm", "normalize_advantage", "target_kl", "normalize_obs",
+              "normalize_reward", "clip_obs", "log_std_init", "ortho_init", "sr_min_states")
+
+# `--algo ppo` without a preset starts from SB3's PPO defaults: 64x64 tanh, lr 3e-4.
+PPO_DEFAULTS: dict[str, Any] = dict(hidden=(64, 64), activation="tanh", lr=3e-4, gamma=0.99,
+                                    checkpoint_every=10, sr_start=10, sr_every=5, is_start=15,
+                                    is_stop=10**9)
+
 _CONTROL_SR = dict(sr_population=2000, sr_tournament=20, sr_p_crossover=0.7, sr_p_subtree=0.1,
                    sr_p_hoist=0.05, sr_p_point=0.1, sr_start=400, sr_every=10, is_start=500,
                    is_stop=1800, episodes=2000, gamma=0.99, activation="tanh")
@@ -215,6 +292,44 @@ PRESETS: dict[str, dict[str, Any]] = {
                  sr_population=500, sr_functions=("add", "sub", "mul", "div", "inv", "cos")),
 }
 
+# PPO presets: rl-baselines3-zoo's hyperparams/ppo.yml rows (commit 00128b5, read with the
+# search tool), SB3's PPO defaults for every key a row leaves out, plus S-PPO's distillation
+# schedule (ours, counted in updates; docs/ppo.md). The zoo's gSDE rows (Pendulum-v1,
+# MountainCarContinuous-v0) run with the state-independent log-std instead (docs/choices.md).
+_PPO = dict(algo="ppo", hidden=(64, 64), activation="tanh", checkpoint_every=10,
+            sr_population=1000, sr_generations=20, sr_warm_population=500,
+            sr_warm_generations=5, sr_tournament=20, sr_max_length=25, sr_parsimony=0.001)
+PRESETS.update({
+    "ppo-cartpole": dict(_PPO, env="CartPole-v1", total_steps=100_000, n_envs=8, n_steps=32,
+                         batch_size=256, gae_lambda=0.8, gamma=0.98, n_epochs=20, ent_coef=0.0,
+                         lr=1e-3, anneal_lr=True, clip_range=0.2, anneal_clip=True,
+                         sr_start=100, sr_every=10, is_start=150, is_stop=350,
+                         sr_functions=("add", "sub", "mul", "div")),
+    "ppo-acrobot": dict(_PPO, env="Acrobot-v1", total_steps=1_000_000, n_envs=16, n_steps=256,
+                        gae_lambda=0.94, gamma=0.99, n_epochs=4, ent_coef=0.0,
+                        normalize_obs=True, normalize_reward=True, sr_start=60, sr_every=10,
+                        is_start=80, is_stop=200, sr_functions=("add", "sub", "mul", "div",
+                                                                "cos")),
+    "ppo-lunarlander": dict(_PPO, env="LunarLanderContinuous-v3", total_steps=1_000_000,
+                            n_envs=16, n_steps=1024, batch_size=64, gae_lambda=0.98,
+                            gamma=0.999, n_epochs=4, ent_coef=0.01, sr_start=20, sr_every=5,
+                            is_start=30, is_stop=55,
+                            sr_functions=("add", "sub", "mul", "div", "min", "max")),
+    "ppo-pendulum": dict(_PPO, env="Pendulum-v1", total_steps=100_000, n_envs=4, n_steps=1024,
+                         gae_lambda=0.95, gamma=0.9, n_epochs=10, ent_coef=0.0, lr=1e-3,
+                         clip_range=0.2, checkpoint_every=5, sr_start=8, sr_every=2,
+                         is_start=10, is_stop=20,
+                         sr_functions=("add", "sub", "mul", "div", "min", "max")),
+    "ppo-mountaincar": dict(_PPO, env="MountainCarContinuous-v0", total_steps=20_000,
+                            normalize_obs=True, normalize_reward=True, n_envs=1, n_steps=8,
+                            batch_size=256, gamma=0.9999, lr=7.77e-5, ent_coef=0.00429,
+                            clip_range=0.1, n_epochs=10, gae_lambda=0.9, max_grad_norm=5.0,
+                            vf_coef=0.19, log_std_init=-3.29, ortho_init=False,
+                            checkpoint_every=250, sr_start=500, sr_every=250, is_start=750,
+                            is_stop=2250, sr_functions=("add", "sub", "mul", "div", "min",
+                                                        "max")),
+})
+
 PRESET_NOTES = {
     "cartpole": "Table 1: CartPole-v0, FC-128 tanh, lr 3e-4",
     "acrobot": "Table 1: Acrobot-v1, 2x FC-128 tanh, lr 5e-4, tournament 50",
@@ -222,6 +337,17 @@ PRESET_NOTES = {
                    "lr 5e-4, basis with min/max",
     "demo": "make demo: S-REINFORCE on CartPole-v0, 400 episodes, schedule scaled down, "
             "lr 5e-3 with normalised returns (not the paper's settings)",
+    "ppo-cartpole": "zoo PPO CartPole-v1: 8 envs x 32 steps, batch 256, 20 epochs, lin lr "
+                    "1e-3 and clip 0.2, gamma 0.98, lambda 0.8, 1e5 steps",
+    "ppo-acrobot": "zoo PPO Acrobot-v1: normalize, 16 envs x 256 steps, 4 epochs, lambda 0.94, "
+                   "1e6 steps",
+    "ppo-lunarlander": "zoo PPO LunarLanderContinuous-v2 row on -v3: 16 envs x 1024 steps, "
+                       "batch 64, 4 epochs, gamma 0.999, lambda 0.98, ent 0.01, 1e6 steps",
+    "ppo-pendulum": "zoo PPO Pendulum-v1: 4 envs x 1024 steps, lr 1e-3, gamma 0.9, 10 epochs, "
+                    "1e5 steps; gSDE replaced by a state-independent log-std",
+    "ppo-mountaincar": "zoo PPO MountainCarContinuous-v0: normalize, 1 env x 8 steps, lr "
+                       "7.77e-5, log_std_init -3.29, 2e4 steps; gSDE replaced by a "
+                       "state-independent log-std",
 }
 
 

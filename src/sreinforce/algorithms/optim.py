@@ -75,6 +75,14 @@ class FlatAdam:
                 p.grad = g
 
     @torch.no_grad()
+    def clip_grad_norm(self, max_norm: float) -> torch.Tensor:
+        """Scale the flat gradient to global L2 norm <= ``max_norm`` (what
+        ``torch.nn.utils.clip_grad_norm_`` does over all parameters); returns the norm before."""
+        norm = self._grad.norm()
+        self._grad.mul_(torch.clamp(max_norm / (norm + 1e-6), max=1.0))
+        return norm
+
+    @torch.no_grad()
     def step(self) -> None:
         group = self.param_groups[0]
         lr, (beta1, beta2), eps = group["lr"], group["betas"], group["eps"]

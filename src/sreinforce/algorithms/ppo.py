@@ -1,0 +1,562 @@
+"""PPO (Schulman et al. 2017) with SB3's semantics and CleanRL's loop, in one place.
+
+One update u (counting from 1):
+
+1. rollout: ``n_steps`` vector steps of ``n_envs`` envs; actions drawn in one numpy forward
+   per vector step from ``default_rng([seed, u, 11])`` (a copy of the actor taken after update
+   u-1); observations and rewards normalised VecNormalize-style when asked;
+2. one batched torch forward for V(s_t), V of the last and of every truncated final
+   observation, and log pi_old(a_t|s_t); time-limit bootstrapping; GAE;
+3. ``n_epochs`` passes over the rollout in minibatches (permutations from
+   ``default_rng([seed, u, 12])``): clipped surrogate, optional clipped value loss, entropy
+   bonus, global-norm gradient clipping, Adam (eps 1e-5) on one flat buffer;
+4. ``_after_update`` (S-PPO's SR fit).
+
+Schedules follow SB3: progress = 1 - steps/total_steps after the rollout, lr = lr * progress
+(``anneal_lr``), clip = clip_range * progress (``anneal_clip``), clamped at 0. Every random
+draw is a function of (seed, u), so a run gives the same bytes in any process, and a checkpoint
+at an update boundary needs only the networks, optimizer, normaliser statistics and each env's
+unfinished episode (replayed on resume, vec_env.py).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from sreinforce import __version__
+from sreinforce.algorithms.optim import FlatAdam
+from sreinforce.algorithms.ppo_losses import (
+    bootstrap_truncated,
+    explained_variance,
+    gae,
+    ppo_loss_grad,
+)
+from sreinforce.algorithms.rollout import evaluate
+from sreinforce.algorithms.vec_env import VecEnv
+from sreinforce.config import PPO_DEFAULTS, Config, from_preset
+from sreinforce.envs import make_env, space_info
+from sreinforce.errors import Interrupted, UserError
+from sreinforce.policies.actor_critic import (
+    ActorCritic,
+    NumpyActorCritic,
+    ObsNormalizer,
+    RunningMeanStd,
+)
+from sreinforce.policies.symbolic import output_names
+from sreinforce.runio import FORMAT_VERSION, CsvLog, write_json
+
+FINAL_WINDOW = 50
+CHECKPOINT = "checkpoint.pt"
+METRICS_COLUMNS = ("episode", "step", "return", "length", "sampler", "env")
+UPDATES_COLUMNS = ("update", "step", "sampler", "lr", "clip_range", "policy_loss", "value_loss",
+                   "entropy", "approx_kl", "clip_fraction", "explained_variance", "epochs",
+                   "ratio_mean", "ratio_max")
+TIMING_COLUMNS = ("update", "step", "wall_seconds", "steps_per_second", "env_seconds",
+                  "inference_seconds", "update_seconds", "sr_seconds")
+LOGS = ("metrics.csv", "updates.csv", "timing.csv")
+
+
+class PPO:
+    """PPO in SB3's shape: ``PPO("CartPole-v1", seed=0).learn(total_steps=...)``, ``predict``,
+    ``save`` / ``load`` (normalisation statistics included), ``evaluate``.
+
+    Keyword arguments are Config fields; without a ``config`` they start from SB3's defaults.
+    """
+
+    algo = "ppo"
+
+    def __init__(self, env: str = "CartPole-v1", seed: int = 0, *, config: Config | None = None,
+                 **kwargs: Any) -> None:
+        if config is None:
+            config = Config(**{**PPO_DEFAULTS, "env": env, "seed": seed, **kwargs})
+        self.config = c = config.replace(algo=self.algo).validate()
+        torch.set_num_threads(c.torch_threads)
+        self.env = self._make_env()
+        self.space = s = space_info(self.env)
+        self.discrete = s["discrete"]
+        self.n_out = s["n_actions"] if self.discrete else s["act_dim"]
+        self.output_names = (output_names(True, self.n_out, c.discrete_outputs) if self.discrete
+                             else [f"mu(a{k})" for k in range(self.n_out)])
+        torch.manual_seed(c.seed)
+        self.net = ActorCritic(s["obs_dim"], tuple(c.hidden), c.activation, self.discrete,
+                               self.n_out, c.log_std_init, c.ortho_init)
+        self.optimizer = FlatAdam([p for p in self.net.parameters() if p.requires_grad],
+                                  lr=c.lr, eps=1e-5)
+        self.obs_norm = ObsNormalizer(s["obs_dim"], c.normalize_obs, c.clip_obs)
+        self.ret_rms = RunningMeanStd(())
+        self.update = 0
+        self.steps = 0
+        self.episode = 0
+        self.returns: list[float] = []
+        self.wall_seconds = 0.0
+        self.time_split = {"env": 0.0, "inference": 0.0, "update": 0.0, "sr": 0.0}
+        self._vec: VecEnv | None = None
+        self._vec_state: dict[str, Any] | None = None  # from a checkpoint, replayed at learn
+        self._ret = np.zeros(c.n_envs)  # running discounted return of the reward normaliser
+        self._run_dir: Path | None = None
+        self._policy = self._numpy_policy()
+
+    @classmethod
+    def from_preset(cls, name: str, **overrides: Any) -> PPO:
+        return cls(config=from_preset(name, algo=cls.algo, **overrides))
+
+    def _make_env(self, render_mode: str | None = None):
+        c = self.config
+        kwargs = dict(c.env_kwargs)
+        if c.max_episode_steps:
+            kwargs["max_episode_steps"] = c.max_episode_steps
+        return make_env(c.env, env_kwargs=kwargs, render_mode=render_mode)
+
+    def _numpy_policy(self) -> NumpyActorCritic:
+        return NumpyActorCritic(self.net, self.obs_norm.frozen())
+
+    @property
+    def rollout_steps(self) -> int:
+        return self.config.n_envs * self.config.n_steps
+
+    @property
+    def total_updates(self) -> int:
+        """``total_steps`` rounded up to whole rollouts."""
+        return math.ceil(self.config.total_steps / self.rollout_steps)
+
+    # --- hooks (S-PPO overrides them) ----------------------------------------------------
+    def _sampler(self, update: int) -> str:
+        """'nn' (pi_theta) or 'sym' (the formula) for the rollout of ``update``."""
+        return "nn"
+
+    def _act(self, sampler: str, raw: np.ndarray, obs_n: np.ndarray, rng: np.random.Generator
+             ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Actions for one vector step and, for a formula rollout, their log-probabilities."""
+        return self._policy.step(obs_n, rng), None
+
+    def _after_update(self, update: int, batch: dict[str, Any]) -> None:
+        return None
+
+    # --- one update ------------------------------------------------------------------------
+    def _start_envs(self) -> None:
+        c = self.config
+        if self._vec is not None:
+            return
+        self._vec = VecEnv(self._make_env, c.n_envs, c.seed, c.vector_env)
+        if self._vec_state is not None:
+            self._vec.replay(self._vec_state)
+            self._vec_state = None
+        else:
+            raw = self._vec.start()
+            if c.normalize_obs:
+                self.obs_norm.rms.update(raw)
+
+    def collect(self, update: int) -> dict[str, Any]:
+        """The rollout of ``update``: buffers, GAE advantages and returns, finished episodes."""
+        c = self.config
+        vec, norm = self._vec, self.obs_norm
+        n, t_max, gamma = c.n_envs, c.n_steps, c.gamma
+        rng = np.random.default_rng([c.seed, update, 11])
+        sampler = self._sampler(update)
+        obs_dim = self.space["obs_dim"]
+        obs_buf = np.empty((t_max, n, obs_dim), dtype=np.float32)
+        raw_buf = np.empty((t_max, n, obs_dim), dtype=np.float64)
+        act_shape = () if self.discrete else (self.n_out,)
+        act_buf = np.empty((t_max, n, *act_shape), dtype=np.int64 if self.discrete
+                           else np.float32)
+        rew_buf = np.empty((t_max, n), dtype=np.float64)
+        done_buf = np.empty((t_max, n), dtype=np.float64)
+        behav = np.empty((t_max, n), dtype=np.float64) if sampler == "sym" else None
+        truncated_at: list[tuple[int, int]] = []
+        final_obs: list[np.ndarray] = []
+        rows = []
+        raw = vec.obs
+        obs_n = norm(raw)
+        env_before = vec.env_seconds
+        t0 = time.perf_counter()
+        for t in range(t_max):
+            obs_buf[t], raw_buf[t] = obs_n, raw
+            actions, logp = self._act(sampler, raw, obs_n, rng)
+            act_buf[t] = actions
+            if behav is not None:
+                behav[t] = logp
+            raw, rewards, terminated, truncated, final, finished = vec.step(actions)
+            done = np.logical_or(terminated, truncated)
+            self.steps += n
+            for j, ret, length in finished:
+                self.episode += 1
+                self.returns.append(ret)
+                rows.append({"episode": self.episode, "step": self.steps, "return": ret,
+                             "length": length, "sampler": sampler, "env": j})
+            if c.normalize_obs:
+                norm.rms.update(raw)
+            if c.normalize_reward:
+                self._ret = self._ret * gamma + rewards
+                self.ret_rms.update(self._ret)
+                rewards = np.clip(rewards / np.sqrt(self.ret_rms.var + 1e-8), -10.0, 10.0)
+                self._ret[done] = 0.0
+            for j in np.flatnonzero(truncated & ~terminated):
+                truncated_at.append((t, int(j)))
+                final_obs.append(final[j])
+            rew_buf[t], done_buf[t] = rewards, done
+            obs_n = norm(raw)
+        rollout_seconds = time.perf_counter() - t0
+        with torch.no_grad():
+            flat = torch.from_numpy(obs_buf.reshape(t_max * n, obs_dim))
+            extra = [obs_n] + ([norm(np.stack(final_obs))] if final_obs else [])
+            v_all = self.net.value(torch.cat([flat, torch.from_numpy(np.concatenate(extra))]))
+            v_all = v_all.double().numpy()
+            actions_t = torch.from_numpy(act_buf.reshape(t_max * n, *act_shape))
+            if behav is None:
+                old_logp = self.net.log_prob_entropy(flat, actions_t)[0]
+            else:
+                old_logp = torch.from_numpy(behav.reshape(-1)).float()
+        values = v_all[:t_max * n].reshape(t_max, n)
+        last_values = v_all[t_max * n:t_max * n + n]
+        rewards = bootstrap_truncated(rew_buf, truncated_at, v_all[t_max * n + n:], gamma)
+        adv, ret = gae(rewards, values, done_buf, last_values, gamma, c.gae_lambda)
+        env_seconds = vec.env_seconds - env_before
+        self.time_split["env"] += env_seconds
+        self.time_split["inference"] += rollout_seconds - env_seconds
+        return {"obs": flat, "raw": raw_buf.reshape(t_max * n, obs_dim), "actions": actions_t,
+                "old_logp": old_logp, "values": values.reshape(-1), "adv": adv.reshape(-1),
+                "returns": ret.reshape(-1), "rows": rows, "sampler": sampler,
+                "env_seconds": env_seconds, "inference_seconds": rollout_seconds - env_seconds}
+
+    def schedule(self, steps: int) -> tuple[float, float]:
+        """(lr, clip_range) for the update after ``steps`` env steps."""
+        c = self.config
+        progress = max(0.0, 1.0 - steps / c.total_steps)
+        return (c.lr * progress if c.anneal_lr else c.lr,
+                c.clip_range * progress if c.anneal_clip else c.clip_range)
+
+    def train_on(self, update: int, batch: dict[str, Any]) -> dict[str, Any]:
+        """``n_epochs`` minibatch passes of the clipped-surrogate loss over one rollout."""
+        c = self.config
+        lr, clip = self.schedule(self.steps)
+        self.optimizer.param_groups[0]["lr"] = lr
+        obs, actions, old_logp = batch["obs"], batch["actions"], batch["old_logp"]
+        size, d_obs = obs.shape
+        # one table, one gather per minibatch: obs | actions | old logp | adv | return | value
+        cols = [obs, actions.float().reshape(size, -1), old_logp.view(-1, 1)] + [
+            torch.from_numpy(batch[k]).float().view(-1, 1) for k in ("adv", "returns", "values")]
+        table = torch.cat(cols, dim=1)
+        d_act = table.shape[1] - d_obs - 4
+        mb = min(c.batch_size, size)
+        rng = np.random.default_rng([c.seed, update, 12])
+        sums = torch.zeros(5)
+        n_mb, epochs, stop = 0, 0, False
+        for _ in range(c.n_epochs):
+            perm = torch.from_numpy(rng.permutation(size))
+            for start in range(0, size, mb):
+                rows = table.index_select(0, perm[start:start + mb])
+                o, a_ = rows[:, :d_obs], rows[:, d_obs:d_obs + d_act]
+                tail = rows[:, d_obs + d_act:]
+                adv = tail[:, 1]
+                if c.normalize_advantage and len(rows) > 1:
+                    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+                self.optimizer.zero_grad()
+                stats = ppo_loss_grad(self.net, o, a_.squeeze(1) if self.discrete else a_,
+                                      tail[:, 0], adv, tail[:, 2], tail[:, 3], clip,
+                                      c.clip_range_vf, c.ent_coef, c.vf_coef)
+                if c.target_kl and float(stats[3]) > 1.5 * c.target_kl:
+                    stop = True
+                    break
+                self.optimizer.clip_grad_norm(c.max_grad_norm)
+                self.optimizer.step()
+                sums += torch.stack(stats)
+                n_mb += 1
+            epochs += 1
+            if stop:
+                break
+        self._policy = self._numpy_policy()
+        means = (sums / max(n_mb, 1)).tolist()
+        stats = dict(zip(("policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction"),
+                         means, strict=True))
+        with torch.no_grad():
+            ratio = torch.exp(self.net.log_prob_entropy(obs, actions)[0] - old_logp)
+        stats.update(lr=lr, clip_range=clip, epochs=epochs,
+                     explained_variance=explained_variance(batch["values"], batch["returns"]),
+                     ratio_mean=float(ratio.mean()), ratio_max=float(ratio.max()))
+        return stats
+
+    # --- training ------------------------------------------------------------------------
+    def learn(self, total_steps: int | None = None, out: str | Path | None = None,
+              progress: bool = True, force: bool = False) -> PPO:
+        """Train ``total_steps`` more env steps (default: the config's), rounded up to whole
+        rollouts; write a run directory to ``out`` (checkpoints every ``checkpoint_every``
+        updates). Calling it again continues (SB3's ``reset_num_timesteps=False``)."""
+        c = self.config
+        n = c.total_steps if total_steps is None else int(total_steps)
+        if n <= 0:
+            raise UserError(f"total_steps must be > 0, got {n}")
+        updates = math.ceil(n / self.rollout_steps)
+        out_dir = Path(out) if out is not None else None
+        logs: dict[str, CsvLog] = {}
+        if out_dir is not None:
+            self._prepare_out(out_dir, force)
+            logs = {"metrics.csv": CsvLog(out_dir / "metrics.csv", METRICS_COLUMNS),
+                    "updates.csv": CsvLog(out_dir / "updates.csv", self._updates_columns()),
+                    "timing.csv": CsvLog(out_dir / "timing.csv", TIMING_COLUMNS),
+                    **self._open_logs(out_dir)}
+        start = time.perf_counter()
+        first, last = self.update + 1, self.update + updates
+        try:
+            from sreinforce.algorithms.base import _StopOnSigint
+
+            with _StopOnSigint(out_dir) as sigint:
+                self._start_envs()
+                for update in range(first, last + 1):
+                    t0 = time.perf_counter()
+                    batch = self.collect(update)
+                    t1 = time.perf_counter()
+                    stats = self.train_on(update, batch)
+                    t2 = time.perf_counter()
+                    sr_before = self.time_split["sr"]
+                    self._after_update(update, batch)
+                    t3 = time.perf_counter()
+                    self.time_split["update"] += t2 - t1
+                    self.update = update
+                    if logs:
+                        for row in batch["rows"]:
+                            logs["metrics.csv"].write(row)
+                        logs["updates.csv"].write({"update": update, "step": self.steps,
+                                                   "sampler": batch["sampler"], **stats})
+                        logs["timing.csv"].write({
+                            "update": update, "step": self.steps, "wall_seconds": t3 - t0,
+                            "steps_per_second": self.rollout_steps / max(t3 - t0, 1e-9),
+                            "env_seconds": batch["env_seconds"],
+                            "inference_seconds": (t1 - t0) - batch["env_seconds"],
+                            "update_seconds": t2 - t1,
+                            "sr_seconds": self.time_split["sr"] - sr_before})
+                    if progress and update % 10 == 0:
+                        tail = self.returns[-FINAL_WINDOW:]
+                        print(f"update {update}/{last} steps {self.steps} avg{FINAL_WINDOW} "
+                              f"{np.mean(tail) if tail else float('nan'):.2f}", flush=True)
+                    if sigint.stop:
+                        self.checkpoint(out_dir, logs)
+                        raise Interrupted(f"interrupted after update {update}; resume with: "
+                                          f"sreinforce train --resume {out_dir}")
+                    every = c.checkpoint_every
+                    if out_dir is not None and every and update % every == 0 and update < last:
+                        self.checkpoint(out_dir, logs)
+            self._finish_training()
+            self.wall_seconds += time.perf_counter() - start
+            if out_dir is not None:
+                self.save(out_dir, logs)
+        finally:
+            for log in logs.values():
+                log.close()
+            self._close_logs()
+        if out_dir is not None:
+            write_json(out_dir / "summary.json", self.summary())
+        return self
+
+    def _updates_columns(self) -> tuple[str, ...]:
+        return UPDATES_COLUMNS
+
+    def _open_logs(self, out_dir: Path) -> dict[str, CsvLog]:
+        return {}
+
+    def _close_logs(self) -> None:
+        return None
+
+    def _finish_training(self) -> None:
+        return None
+
+    def remaining(self) -> int:
+        """Env steps left to the config's total (whole rollouts)."""
+        return max(0, self.total_updates - self.update) * self.rollout_steps
+
+    def _prepare_out(self, out_dir: Path, force: bool) -> None:
+        config_path = out_dir / "config.json"
+        own = self._run_dir is not None and self._run_dir.resolve() == out_dir.resolve()
+        if config_path.exists() and not own and not force:
+            raise UserError(f"'{out_dir}' already holds a run: pass --force to overwrite it "
+                            "or choose another --out")
+        out_dir.mkdir(parents=True, exist_ok=True)
+        if not own:
+            for name in (*LOGS, "summary.json", "sr_fits.csv", CHECKPOINT, "policy.json",
+                         "model.pt"):
+                (out_dir / name).unlink(missing_ok=True)
+        self._run_dir = out_dir
+        (out_dir / "summary.json").unlink(missing_ok=True)
+        write_json(config_path, self.config_record())
+
+    def config_record(self) -> dict[str, Any]:
+        return {"format_version": FORMAT_VERSION, "sreinforce_version": __version__,
+                "config": self.config.to_dict(), "space": self.space,
+                "torch_version": torch.__version__}
+
+    # --- results -------------------------------------------------------------------------
+    def policy(self, kind: str = "nn") -> Any:
+        """The rollout policy on raw observations ('nn'; S-PPO adds 'symbolic')."""
+        if kind != "nn":
+            raise UserError(f"this run has no '{kind}' policy (it was trained with {self.algo})")
+        return self._numpy_policy()
+
+    def predict(self, obs: np.ndarray, deterministic: bool = True,
+                rng: np.random.Generator | None = None) -> Any:
+        """Action for one raw observation: argmax / mean if deterministic, else a sample."""
+        policy = self._numpy_policy()
+        if deterministic:
+            return policy.greedy(np.asarray(obs))
+        return policy.sample(np.asarray(obs), rng or np.random.default_rng())[0]
+
+    def evaluate(self, episodes: int | None = None, greedy: bool = False,
+                 policy: Any = None, seed: int | None = None) -> dict[str, Any]:
+        """Mean/std return over fresh episodes (env seeds 10000+i), sampling or greedy."""
+        n = self.config.eval_episodes if episodes is None else episodes
+        return evaluate(self.env, policy or self.policy("nn"), n, greedy,
+                        seed=self.config.seed if seed is None else seed)
+
+    def _targets(self, X: np.ndarray) -> np.ndarray:
+        """pi_theta(k|s) (discrete, the fitted outputs) or mu(s) for raw states ``X``."""
+        with torch.no_grad():
+            out = self.net.actor(torch.from_numpy(self.obs_norm.frozen()(X)))
+            if self.discrete:
+                return torch.softmax(out, -1).double().numpy()[:, :len(self.output_names)]
+            return out.double().numpy()
+
+    def summary(self) -> dict[str, Any]:
+        c = self.config
+        tail = self.returns[-FINAL_WINDOW:]
+        return {"format_version": FORMAT_VERSION, "algo": self.algo, "env": c.env,
+                "preset": c.preset, "seed": c.seed, "episodes": self.episode,
+                "steps": self.steps, "updates": self.update,
+                "final_return": float(np.mean(tail)) if tail else None,
+                "nn_eval": self.evaluate(greedy=False),
+                "nn_eval_greedy": self.evaluate(greedy=True),
+                "wall_seconds": self.wall_seconds,
+                "time_split_seconds": dict(self.time_split)}
+
+    # --- persistence ---------------------------------------------------------------------
+    def state(self) -> dict[str, Any]:
+        """Everything the next update depends on (its randomness derives from the seed)."""
+        return {"net": {k: v.clone() for k, v in self.net.state_dict().items()},
+                "optimizer": self.optimizer.state_dict(), "update": self.update,
+                "steps": self.steps, "episode": self.episode,
+                "returns": torch.tensor(self.returns, dtype=torch.float64),
+                "wall_seconds": self.wall_seconds,
+                "time_split": {k: float(v) for k, v in self.time_split.items()},
+                "obs_rms": self.obs_norm.rms.state(), "ret_rms": self.ret_rms.state(),
+                "ret": torch.from_numpy(self._ret.copy()),
+                "vec": self._vec.state() if self._vec is not None else (self._vec_state or {}),
+                "extra": self._extra_state()}
+
+    def _restore(self, state: dict[str, Any]) -> None:
+        self.net.load_state_dict(state["net"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.update, self.steps = int(state["update"]), int(state["steps"])
+        self.episode = int(state["episode"])
+        self.returns = state["returns"].tolist()
+        self.wall_seconds = float(state["wall_seconds"])
+        self.time_split = {k: float(v) for k, v in state["time_split"].items()}
+        self.obs_norm.rms.load(state["obs_rms"])
+        self.ret_rms.load(state["ret_rms"])
+        self._ret = state["ret"].numpy().copy()
+        self._vec_state = state["vec"] or None
+        self._restore_extra(state["extra"])
+        self._policy = self._numpy_policy()
+
+    def _extra_state(self) -> dict[str, Any]:
+        return {}
+
+    def _restore_extra(self, extra: dict[str, Any]) -> None:
+        return None
+
+    def checkpoint(self, out_dir: str | Path, logs: dict[str, CsvLog] | None = None) -> None:
+        """Write ``checkpoint.pt`` atomically, with the byte size of every log it matches."""
+        out_dir = Path(out_dir)
+        state = self.state()
+        state["csv_bytes"] = {name: log.size() for name, log in (logs or {}).items()}
+        tmp = out_dir / f".{CHECKPOINT}.tmp"
+        with open(tmp, "wb") as f:
+            torch.save(state, f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, out_dir / CHECKPOINT)
+
+    def save(self, out_dir: str | Path, logs: dict[str, CsvLog] | None = None) -> None:
+        """config.json, model.pt (networks and normaliser statistics), a final checkpoint."""
+        out_dir = Path(out_dir)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        write_json(out_dir / "config.json", self.config_record())
+        model = {"net": {k: v.clone() for k, v in self.net.state_dict().items()},
+                 "obs_rms": self.obs_norm.rms.state()}
+        tmp = out_dir / ".model.pt.tmp"
+        torch.save(model, tmp)
+        tmp.replace(out_dir / "model.pt")
+        self.checkpoint(out_dir, logs)
+
+    @classmethod
+    def load(cls, run_dir: str | Path) -> PPO:
+        """Load a run directory: config, networks, normaliser statistics, optimizer, counters."""
+        from sreinforce.algorithms import registry
+        from sreinforce.algorithms.base import load_config, read_checkpoint
+
+        run_dir = Path(run_dir)
+        config = load_config(run_dir)
+        if cls.algo != config.algo:
+            cls = registry()[config.algo]
+        agent = cls(config=config)
+        state = read_checkpoint(run_dir)
+        try:
+            if state is not None:
+                agent._restore(state)
+            elif (run_dir / "model.pt").exists():
+                model = torch.load(run_dir / "model.pt", weights_only=True)
+                agent.net.load_state_dict(model["net"])
+                agent.obs_norm.rms.load(model["obs_rms"])
+                agent._policy = agent._numpy_policy()
+            else:
+                raise UserError(f"'{run_dir}' has no checkpoint.pt or model.pt to load")
+        except (KeyError, TypeError, AttributeError, ValueError, RuntimeError) as exc:
+            raise UserError(f"'{run_dir}' does not fit this run or this sreinforce "
+                            f"({type(exc).__name__}: {str(exc).strip().splitlines()[0]})"
+                            ) from None
+        agent._load_extra(run_dir)
+        agent._run_dir = run_dir
+        return agent
+
+    def _load_extra(self, run_dir: Path) -> None:
+        return None
+
+    @classmethod
+    def resume(cls, run_dir: str | Path, total_steps: int | None = None,
+               episodes: int | None = None) -> PPO:
+        """Load the last checkpoint and cut the logs back to it; ``total_steps`` may extend
+        the run. Then ``learn(agent.remaining(), out=run_dir)`` continues where it stopped."""
+        from sreinforce.algorithms.base import read_checkpoint
+
+        run_dir = Path(run_dir)
+        state = read_checkpoint(run_dir)
+        if state is None:
+            raise UserError(f"'{run_dir}' has no checkpoint to resume from")
+        agent = cls.load(run_dir)
+        c = agent.config
+        if total_steps is not None and total_steps != c.total_steps:
+            if c.anneal_lr or c.anneal_clip:
+                raise UserError(f"this run anneals its schedules over its {c.total_steps} steps, "
+                                "so it cannot be extended: resume it without --total-steps")
+            if total_steps < agent.steps:
+                raise UserError(f"--total-steps {total_steps} is below the {agent.steps} steps "
+                                "already trained")
+            agent.config = c.replace(total_steps=total_steps)
+        for name, size in state["csv_bytes"].items():
+            path = run_dir / name
+            if path.exists() and path.stat().st_size >= size:
+                with open(path, "r+b") as f:
+                    f.truncate(size)
+            elif size:
+                raise UserError(f"'{path}' is shorter than its checkpoint: the run is corrupt")
+        (run_dir / "summary.json").unlink(missing_ok=True)
+        return agent
+
+    def close(self) -> None:
+        if self._vec is not None:
+            self._vec.close()
+            self._vec = None
+

@@ -1,0 +1,126 @@
+"""PPO: its math against hand computation and autograd, short real runs, bad input."""
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from sreinforce.algorithms.optim import FlatAdam
+from sreinforce.algorithms.ppo import PPO
+from sreinforce.algorithms.ppo_losses import (
+    bootstrap_truncated,
+    clipped_surrogate,
+    gae,
+    ppo_loss_grad,
+)
+from sreinforce.cli import main
+from sreinforce.policies.actor_critic import ActorCritic, RunningMeanStd
+
+
+def test_gae_with_a_time_limit_truncation_matches_hand_computation():
+    # one env, 3 steps; the episode is cut by the time limit at step 1 (V(s_T) = 4), a new
+    # episode starts at step 2, and V(s_3) = 5 bootstraps the rollout's end
+    rewards = np.array([[1.0], [1.0], [1.0]])
+    values = np.array([[1.0], [2.0], [3.0]])
+    dones = np.array([[0.0], [1.0], [0.0]])
+    r = bootstrap_truncated(rewards, [(1, 0)], np.array([4.0]), gamma=0.5)
+    assert r[:, 0].tolist() == [1.0, 3.0, 1.0]
+    adv, ret = gae(r, values, dones, np.array([5.0]), gamma=0.5, lam=0.5)
+    # t=2: 1 + 0.5*5 - 3 = 0.5; t=1: 3 - 2 = 1 (done: no carry); t=0: 1 + 0.5*2 - 1 + 0.25*1
+    assert adv[:, 0].tolist() == [1.25, 1.0, 0.5]
+    assert ret[:, 0].tolist() == [2.25, 3.0, 3.5]
+    # lambda = 1 and no dones: plain discounted returns minus V
+    adv, _ = gae(np.ones((3, 1)), np.zeros((3, 1)), np.zeros((3, 1)), np.zeros(1), 0.5, 1.0)
+    assert adv[:, 0].tolist() == [1.75, 1.5, 1.0]
+
+
+@pytest.mark.parametrize("adv, log_ratio, sign", [
+    (1.0, 0.0, -1), (1.0, np.log(1.5), 0), (1.0, np.log(0.5), -1),
+    (-1.0, 0.0, 1), (-1.0, np.log(0.5), 0), (-1.0, np.log(1.5), 1)])
+def test_clipped_surrogate_gradient_sign(adv, log_ratio, sign):
+    """Gradient descent raises log pi for A > 0 until the ratio passes 1 + eps, lowers it for
+    A < 0 until it falls below 1 - eps; beyond the clip the gradient is zero."""
+    logp = torch.tensor([float(log_ratio)], requires_grad=True)
+    loss, _, frac = clipped_surrogate(logp, torch.zeros(1), torch.tensor([adv]), clip=0.2)
+    loss.backward()
+    assert np.sign(float(logp.grad[0])) == sign
+    assert float(frac) == (1.0 if abs(np.exp(log_ratio) - 1) > 0.2 else 0.0)
+
+
+def _autograd_grads(net, obs, act, old, adv, ret, val, clip, clip_vf, ent_coef, vf_coef):
+    net.zero_grad()
+    logp, ent = net.log_prob_entropy(obs, act)
+    pg, _, _ = clipped_surrogate(logp, old, adv, clip)
+    v = net.value(obs)
+    if clip_vf:
+        v = val + torch.clamp(v - val, -clip_vf, clip_vf)
+    loss = pg - ent_coef * ent.mean() + vf_coef * torch.nn.functional.mse_loss(ret, v)
+    loss.backward()
+    return [p.grad.clone() for p in net.parameters() if p.requires_grad]
+
+
+@pytest.mark.parametrize("discrete", [True, False])
+@pytest.mark.parametrize("clip_vf", [0.0, 0.3])
+def test_hand_written_gradient_equals_autograd(discrete, clip_vf):
+    torch.manual_seed(0)
+    net = ActorCritic(5, (16, 16), "tanh", discrete, 3, log_std_init=-0.5)
+    b = 64
+    obs = torch.randn(b, 5)
+    act = torch.randint(0, 3, (b,)) if discrete else torch.randn(b, 3)
+    old = (net.log_prob_entropy(obs, act)[0] + 0.3 * torch.randn(b)).detach()
+    adv, ret, val = torch.randn(b), torch.randn(b), torch.randn(b)
+    args = (obs, act, old, adv, ret, val, 0.2, clip_vf, 0.01, 0.5)
+    expected = _autograd_grads(net, *args)
+    opt = FlatAdam([p for p in net.parameters() if p.requires_grad], lr=1e-3)
+    opt.zero_grad()
+    stats = ppo_loss_grad(net, *args)
+    got = [p.grad for p in net.parameters() if p.requires_grad]
+    for e, g in zip(expected, got, strict=True):
+        torch.testing.assert_close(g, e, rtol=1e-4, atol=1e-6)
+    assert float(stats[2]) > 0  # entropy
+
+
+def test_running_mean_std_matches_numpy_over_batches():
+    rng = np.random.default_rng(0)
+    data = rng.normal(3.0, 2.0, size=(300, 2))
+    rms = RunningMeanStd((2,), epsilon=1e-12)
+    for chunk in np.split(data, 6):
+        rms.update(chunk)
+    np.testing.assert_allclose(rms.mean, data.mean(0), rtol=1e-9)
+    np.testing.assert_allclose(rms.var, data.var(0), rtol=1e-8)
+
+
+def test_ppo_learns_cartpole_and_is_deterministic(tmp_path):
+    """A short zoo-preset CartPole-v1 run: the greedy network beats a random policy (~22)
+    by a wide margin, and a second run gives the same bytes."""
+    args = ["train", "--preset", "ppo-cartpole", "--total-steps", "20000", "--eval-episodes",
+            "10", "--quiet"]
+    assert main(args + ["--out", str(tmp_path / "a")]) == 0
+    assert main(args + ["--out", str(tmp_path / "b")]) == 0
+    s = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert s["steps"] == 20224  # rounded up to whole rollouts of 8 x 32
+    assert s["nn_eval_greedy"]["mean"] > 150
+    for name in ("metrics.csv", "updates.csv"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+    rows = (tmp_path / "a" / "metrics.csv").read_text().splitlines()
+    assert rows[0] == "episode,step,return,length,sampler,env"
+    steps = [int(r.split(",")[1]) for r in rows[1:]]
+    assert steps == sorted(steps) and steps[-1] <= 20224
+    agent = PPO.load(tmp_path / "a")
+    assert agent.evaluate(10, greedy=True) == s["nn_eval_greedy"]
+    assert agent.predict(np.zeros(4, dtype=np.float32)) in (0, 1)
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--preset", "ppo-cartpole", "--n-envs", "0"], "n_envs must be >= 1"),
+    (["--preset", "ppo-cartpole", "--total-steps", "0"], "total_steps must be > 0"),
+    (["--preset", "cartpole", "--n-envs", "4"], "--n-envs is a PPO setting"),
+    (["--algo", "reinforce", "--gae-lambda", "0.9"], "--gae-lambda is a PPO setting"),
+    (["--algo", "ppo", "--vector-env", "threads"], "vector_env must be sync or async"),
+])
+def test_bad_ppo_input_is_one_line_exit_2(argv, needle, tmp_path, capsys):
+    assert main(["train", *argv, "--out", str(tmp_path / "r"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("sreinforce: ") and needle in err
+    assert not (tmp_path / "r").exists()
