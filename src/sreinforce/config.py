@@ -232,7 +232,6 @@ class Config:
 
     def _check_sr(self) -> None:
         """The SR settings, checked now rather than at the first fit hundreds of episodes in."""
-        from sreinforce.algorithms.distill import regressor_params
         from sreinforce.symbolic import SymbolicRegressor
 
         for warm in (False, True):
@@ -262,6 +261,20 @@ class Config:
 
     def to_json(self) -> str:
         return json.dumps(self.to_dict(), indent=2, sort_keys=True)
+
+
+def regressor_params(config: Config, warm: bool) -> dict[str, Any]:
+    """SymbolicRegressor settings of one fit (paper names); a warm refit (sr_budget=fast) runs
+    ``sr_warm_generations`` with ``sr_warm_population``."""
+    return dict(backend=config.sr_backend,
+                population_size=config.sr_warm_population if warm else config.sr_population,
+                generations=config.sr_warm_generations if warm else config.sr_generations,
+                tournament_size=config.sr_tournament, p_crossover=config.sr_p_crossover,
+                p_subtree_mutation=config.sr_p_subtree, p_hoist_mutation=config.sr_p_hoist,
+                p_point_mutation=config.sr_p_point,
+                parsimony_coefficient=config.sr_parsimony,
+                function_set=tuple(config.sr_functions), max_length=config.sr_max_length,
+                polish=config.sr_polish)
 
 
 PPO_FIELDS = ("total_steps", "n_envs", "vector_env", "n_steps", "batch_size", "n_epochs",

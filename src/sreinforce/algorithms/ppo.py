@@ -80,16 +80,15 @@ class PPO:
         torch.set_num_threads(c.torch_threads)
         self.env = self._make_env()
         self.space = s = space_info(self.env)
-        self.discrete = s["discrete"]
-        self.n_out = s["n_actions"] if self.discrete else s["act_dim"]
+        self.discrete, self.n_out = s.discrete, s.n
         self.output_names = (output_names(True, self.n_out, c.discrete_outputs) if self.discrete
                              else [f"mu(a{k})" for k in range(self.n_out)])
         torch.manual_seed(c.seed)
-        self.net = ActorCritic(s["obs_dim"], tuple(c.hidden), c.activation, self.discrete,
+        self.net = ActorCritic(s.obs_dim, tuple(c.hidden), c.activation, self.discrete,
                                self.n_out, c.log_std_init, c.ortho_init)
         self.optimizer = FlatAdam([p for p in self.net.parameters() if p.requires_grad],
                                   lr=c.lr, eps=1e-5)
-        self.obs_norm = ObsNormalizer(s["obs_dim"], c.normalize_obs, c.clip_obs)
+        self.obs_norm = ObsNormalizer(s.obs_dim, c.normalize_obs, c.clip_obs)
         self.ret_rms = RunningMeanStd(())
         self.update = 0
         self.steps = 0
@@ -160,7 +159,7 @@ class PPO:
         n, t_max, gamma = c.n_envs, c.n_steps, c.gamma
         rng = np.random.default_rng([c.seed, update, 11])
         sampler = self._sampler(update)
-        obs_dim = self.space["obs_dim"]
+        obs_dim = self.space.obs_dim
         obs_buf = np.empty((t_max, n, obs_dim), dtype=np.float32)
         raw_buf = np.empty((t_max, n, obs_dim), dtype=np.float64)
         act_shape = () if self.discrete else (self.n_out,)
@@ -387,7 +386,7 @@ class PPO:
 
     def config_record(self) -> dict[str, Any]:
         return {"format_version": FORMAT_VERSION, "sreinforce_version": __version__,
-                "config": self.config.to_dict(), "space": self.space,
+                "config": self.config.to_dict(), "space": self.space.to_dict(),
                 "torch_version": torch.__version__}
 
     # --- results -------------------------------------------------------------------------
