@@ -141,8 +141,9 @@ class Config:
     log_std_init: float = _help("PPO: initial state-independent log-std (Box actions)",
                                 default=0.0)
     ortho_init: bool = _help("PPO: orthogonal initialisation (SB3's ortho_init)", default=True)
-    sr_min_states: int = _help("S-PPO: fit on at least this many of the latest states, over "
-                               "as many rollouts as it takes", default=2048)
+    sr_states: int = _help("S-PPO: states per fit: the latest whole rollouts that hold at "
+                           "least this many, a seeded random subset of each rollout where one "
+                           "holds more", default=2048)
 
     def validate(self) -> Config:
         """Raise UserError naming the first bad value."""
@@ -222,7 +223,7 @@ class Config:
             (self.max_grad_norm > 0, f"max_grad_norm must be > 0, got {self.max_grad_norm}"),
             (self.target_kl >= 0, "target_kl must be >= 0 (0 = no early stop)"),
             (self.clip_obs > 0, f"clip_obs must be > 0, got {self.clip_obs}"),
-            (self.sr_min_states >= 1, "sr_min_states must be >= 1"),
+            (self.sr_states >= 1, "sr_states must be >= 1"),
             (self.activation in ("tanh", "relu"), "PPO's activation must be tanh or relu"),
             (not self.tensorboard, "--tensorboard is not supported by PPO runs"),
         ]
@@ -280,7 +281,7 @@ def regressor_params(config: Config, warm: bool) -> dict[str, Any]:
 PPO_FIELDS = ("total_steps", "n_envs", "vector_env", "n_steps", "batch_size", "n_epochs",
               "gae_lambda", "clip_range", "anneal_clip", "clip_range_vf", "vf_coef",
               "max_grad_norm", "normalize_advantage", "target_kl", "normalize_obs",
-              "normalize_reward", "clip_obs", "log_std_init", "ortho_init", "sr_min_states")
+              "normalize_reward", "clip_obs", "log_std_init", "ortho_init", "sr_states")
 
 # `--algo ppo` without a preset starts from SB3's PPO defaults: 64x64 tanh, lr 3e-4.
 PPO_DEFAULTS: dict[str, Any] = dict(hidden=(64, 64), activation="tanh", lr=3e-4, gamma=0.99,

@@ -13,4 +13,6 @@ def registry() -> dict[str, type]:
     except ImportError:  # S-REINFORCE not built yet
         return agents
     agents["s-reinforce"] = SReinforce
+    from sreinforce.algorithms.s_ppo import SPPO
+    agents["s-ppo"] = SPPO
     return agents

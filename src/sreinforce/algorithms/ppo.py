@@ -135,6 +135,10 @@ class PPO:
         """Actions for one vector step and, for a formula rollout, their log-probabilities."""
         return self._policy.step(obs_n, rng), None
 
+    def _ratio_cap(self, sampler: str) -> float:
+        """Dual-clip cap of the ratio where A < 0 (S-PPO's formula rollouts); 0 = none."""
+        return 0.0
+
     def _after_update(self, update: int, batch: dict[str, Any]) -> None:
         return None
 
@@ -224,7 +228,7 @@ class PPO:
                 "returns": ret.reshape(-1), "rows": rows, "sampler": sampler,
                 "env_seconds": env_seconds, "inference_seconds": rollout_seconds - env_seconds}
 
-    def schedule(self, steps: int) -> tuple[float, float]:
+    def schedules(self, steps: int) -> tuple[float, float]:
         """(lr, clip_range) for the update after ``steps`` env steps."""
         c = self.config
         progress = max(0.0, 1.0 - steps / c.total_steps)
@@ -234,7 +238,7 @@ class PPO:
     def train_on(self, update: int, batch: dict[str, Any]) -> dict[str, Any]:
         """``n_epochs`` minibatch passes of the clipped-surrogate loss over one rollout."""
         c = self.config
-        lr, clip = self.schedule(self.steps)
+        lr, clip = self.schedules(self.steps)
         self.optimizer.param_groups[0]["lr"] = lr
         obs, actions, old_logp = batch["obs"], batch["actions"], batch["old_logp"]
         size, d_obs = obs.shape
@@ -259,7 +263,8 @@ class PPO:
                 self.optimizer.zero_grad()
                 stats = ppo_loss_grad(self.net, o, a_.squeeze(1) if self.discrete else a_,
                                       tail[:, 0], adv, tail[:, 2], tail[:, 3], clip,
-                                      c.clip_range_vf, c.ent_coef, c.vf_coef)
+                                      c.clip_range_vf, c.ent_coef, c.vf_coef,
+                                      self._ratio_cap(batch["sampler"]))
                 if c.target_kl and float(stats[3]) > 1.5 * c.target_kl:
                     stop = True
                     break

@@ -90,15 +90,16 @@ def _backward(layers: Any, hs: list[torch.Tensor], d: torch.Tensor, activation: 
 @torch.no_grad()
 def ppo_loss_grad(net: Any, obs: torch.Tensor, actions: torch.Tensor, old_logp: torch.Tensor,
                   adv: torch.Tensor, returns: torch.Tensor, old_values: torch.Tensor,
-                  clip: float, clip_vf: float, ent_coef: float, vf_coef: float
-                  ) -> list[torch.Tensor]:
+                  clip: float, clip_vf: float, ent_coef: float, vf_coef: float,
+                  ratio_cap: float = 0.0) -> list[torch.Tensor]:
     """PPO's minibatch loss  L = L_clip - ent_coef H + vf_coef L_V  and its gradient, by hand.
 
     The gradient goes into the ``.grad`` of ``net``'s parameters (which must exist, e.g. the
     views of a FlatAdam buffer); it equals autograd's on :func:`clipped_surrogate` and friends
     to float32 rounding (tests/test_ppo.py), in about a third of the time: no graph, no
     per-op dispatch of autograd, one kernel per term. Returns [policy loss, value loss,
-    entropy, approx KL, clip fraction] as 0-d tensors.
+    entropy, approx KL, clip fraction] as 0-d tensors. ``ratio_cap`` > 0: where A < 0 the
+    ratio counts at most ``ratio_cap`` (dual-clip PPO, Ye et al. 2020), for off-policy rollouts.
     """
     act, b = net.activation, len(obs)
     hs_pi, out = _forward(net.pi, obs, act)
@@ -118,8 +119,14 @@ def ppo_loss_grad(net: Any, obs: torch.Tensor, actions: torch.Tensor, old_logp: 
     ratio = torch.exp(log_ratio)
     surr1 = adv * ratio
     surr2 = adv * torch.clamp(ratio, 1 - clip, 1 + clip)
+    live = surr1 <= surr2
+    g = surr1 * (-1.0 / b)
+    if ratio_cap:
+        capped = (adv < 0) & (ratio > ratio_cap)
+        surr1 = torch.where(capped, adv * ratio_cap, surr1)
+        live = live & ~capped
     pg_loss = -torch.minimum(surr1, surr2).mean()
-    g = surr1 * (surr1 <= surr2) * (-1.0 / b)  # d L_clip / d log pi
+    g = g * live  # d L_clip / d log pi
     if net.discrete:
         d_out = (p * -g.unsqueeze(1)).scatter_add_(1, index, g.unsqueeze(1))
         if ent_coef:

@@ -83,10 +83,11 @@ def moving_average(x: np.ndarray, window: int = MOVING_AVERAGE) -> np.ndarray:
 
 def fidelity(fits: list[dict[str, str]], last: int = LAST_FITS) -> dict[str, float | None]:
     """Median r2_heldout and mean argmax_agree over the fits of the last ``last`` fit episodes."""
-    episodes = sorted({int(r["episode"]) for r in fits})[-last:]
-    rows = [r for r in fits if int(r["episode"]) in set(episodes)]
+    clock = "update" if fits and "update" in fits[0] else "episode"  # S-PPO fits per update
+    episodes = sorted({int(r[clock]) for r in fits})[-last:]
+    rows = [r for r in fits if int(r[clock]) in set(episodes)]
     r2 = [float(r["r2_heldout"]) for r in rows if r["r2_heldout"] not in ("", None)]
-    agree = {int(r["episode"]): float(r["argmax_agree"]) for r in rows
+    agree = {int(r[clock]): float(r["argmax_agree"]) for r in rows
              if r.get("argmax_agree") not in ("", None)}
     return {"r2_heldout_median": float(np.median(r2)) if r2 else None,
             "argmax_agree_mean": float(np.mean(list(agree.values()))) if agree else None}
@@ -118,7 +119,8 @@ def aggregate(runs: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
                 fid = [fidelity(r["fits"]) for r in group]
                 row["r2_heldout_median"] = mean_std([f["r2_heldout_median"] for f in fid])
                 row["argmax_agree"] = mean_std([f["argmax_agree_mean"] for f in fid])
-                row["is_episodes"] = mean_std([x["is_episodes"] for x in s])
+                row["is_episodes"] = mean_std([x.get("is_episodes", x.get("is_rollouts"))
+                                               for x in s])
             table[preset][algo] = row
     return table
 

@@ -1,0 +1,161 @@
+"""S-PPO: PPO plus the Distiller, the paper's future work (actor-critic S-REINFORCE).
+
+On the update clock u (``sr_start``, ``sr_every``, ``is_start``, ``is_stop`` count updates):
+
+1. ``install_due(u)``: the fit of u - sr_every becomes the symbolic policy pi_sym;
+2. the rollout of u is collected by pi_sym when ``use_is`` and ``is_start <= u <= is_stop``
+   and u % sr_every == 0 and a formula exists (whole rollouts, all envs), else by pi_theta.
+   A formula rollout's behaviour log-probabilities take the place of log pi_old in PPO's
+   ratio pi_theta / pi_sym, clipped as PPO clips, and for A < 0 also capped at ``is_clip``
+   (dual clip); discrete: a ~ pi_sym(.|s); Box: a = mu_sym(s) + sigma_theta z, the network's
+   state-independent sigma (docs/choices.md);
+3. after the update, if u >= sr_start and u % sr_every == 0: one fit per output on the raw
+   states of the latest rollouts (at least ``sr_states`` of them), targets pi_theta(k|s)
+   (discrete) or the mean action mu_theta(s) (Box). Formulas read **raw** observations (the
+   network's observation normalisation is applied inside the targets), so the formula runs
+   alone on the env; the deployed Box controller is the deterministic mu_sym(s).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sreinforce.algorithms.ppo import PPO
+from sreinforce.config import regressor_params
+from sreinforce.distill import Distiller, Fit, Schedule
+from sreinforce.policies.actor_critic import LOG_2PI, categorical_draw
+from sreinforce.policies.symbolic import SymbolicPolicy
+from sreinforce.runio import CsvLog, read_json, write_json
+from sreinforce.symbolic.expression import Expression
+
+
+class SPPO(PPO):
+    """PPO distilled into formulas; ``agent.symbolic_policy`` is the latest installed one."""
+
+    algo = "s-ppo"
+
+    def __init__(self, env: str = "CartPole-v1", seed: int = 0, **kwargs: Any) -> None:
+        super().__init__(env, seed, **kwargs)
+        c = self.config
+        self.schedule = Schedule(fit_start=c.sr_start, every=c.sr_every,
+                                 sample_start=c.is_start if c.use_is else None,
+                                 sample_stop=c.is_stop)
+        self.window = max(1, math.ceil(c.sr_states / self.rollout_steps))
+        fast = c.sr_budget == "fast"
+        self.distiller = Distiller(
+            self.schedule, self.output_names, lambda warm: regressor_params(c, warm and fast),
+            c.seed, self._make_symbolic, self._targets, window=self.window, warm_start=fast,
+            sync=c.sr_sync, metrics=self._agreement if self.discrete else None,
+            metric_columns=("argmax_agree",) if self.discrete else (), clock="update")
+        self.is_rollouts = 0
+
+    @property
+    def symbolic_policy(self) -> SymbolicPolicy | None:
+        return self.distiller.policy
+
+    def _make_symbolic(self, exprs: dict[str, Expression]) -> SymbolicPolicy:
+        c, s = self.config, self.space
+        return SymbolicPolicy(exprs, s.discrete, s.n, outputs=c.discrete_outputs,
+                              prob_rule=c.prob_rule, prob_eps=c.prob_eps,
+                              std_floor=c.std_floor, low=s.low, high=s.high)
+
+    def _agreement(self, fit: Fit) -> dict[str, Any]:
+        if fit.held is None:
+            return {"argmax_agree": None}
+        nn = self._targets_all(fit.held).argmax(1)
+        return {"argmax_agree": float(np.mean(fit.policy.probs(fit.held).argmax(1) == nn))}
+
+    def _targets_all(self, X: np.ndarray) -> np.ndarray:
+        import torch
+
+        with torch.no_grad():
+            out = self.net.actor(torch.from_numpy(self.obs_norm.frozen()(X)))
+            return torch.softmax(out, -1).double().numpy()
+
+    # --- hooks -----------------------------------------------------------------------------
+    def _sampler(self, update: int) -> str:
+        self.distiller.install_due(update)
+        if self.schedule.samples_from_formula_at(update) and self.distiller.policy is not None:
+            self.is_rollouts += 1
+            return "sym"
+        return "nn"
+
+    def _act(self, sampler: str, raw: np.ndarray, obs_n: np.ndarray, rng: np.random.Generator
+             ) -> tuple[np.ndarray, np.ndarray | None]:
+        if sampler != "sym":
+            return super()._act(sampler, raw, obs_n, rng)
+        policy = self.distiller.policy
+        if self.discrete:
+            p = policy.probs(raw)
+            a = categorical_draw(p, rng)
+            return a, np.log(p[np.arange(len(a)), a])
+        mean, _ = policy.gaussian(raw)
+        std = self._policy.std
+        z = rng.standard_normal(mean.shape)
+        logp = (-0.5 * z * z - np.log(std)).sum(1) - 0.5 * LOG_2PI * self.n_out
+        return (mean + std * z).astype(np.float32), logp
+
+    def _ratio_cap(self, sampler: str) -> float:
+        return self.config.is_clip if sampler == "sym" else 0.0
+
+    def _after_update(self, update: int, batch: dict[str, Any]) -> None:
+        c = self.config
+        raw = batch["raw"]
+        if len(raw) > c.sr_states:  # one rollout holds more than a fit needs
+            rng = np.random.default_rng([c.seed, update, 13])
+            raw = raw[np.sort(rng.choice(len(raw), c.sr_states, replace=False))]
+        self.distiller.observe(raw)
+        if self.schedule.fits_at(update):
+            self.distiller.fit(update)
+        self.time_split["sr"] += self.distiller.pop_wait_seconds()
+
+    def _finish_training(self) -> None:
+        self.distiller.finish(None)  # the latest fit is the run's formula
+        self.time_split["sr"] += self.distiller.pop_wait_seconds()
+
+    # --- run directory -------------------------------------------------------------------
+    def _open_logs(self, out_dir: Path) -> dict[str, CsvLog]:
+        self.distiller.log = CsvLog(out_dir / "sr_fits.csv", self.distiller.fidelity_columns())
+        return {"sr_fits.csv": self.distiller.log}
+
+    def _close_logs(self) -> None:
+        self.distiller.log = None
+
+    def _extra_state(self) -> dict[str, Any]:
+        return {"distiller": self.distiller.state_dict(), "is_rollouts": self.is_rollouts}
+
+    def _restore_extra(self, extra: dict[str, Any]) -> None:
+        self.distiller.load_state_dict(extra["distiller"])
+        self.is_rollouts = int(extra["is_rollouts"])
+
+    def policy(self, kind: str = "nn") -> Any:
+        if kind == "symbolic":
+            if self.distiller.policy is None:
+                raise ValueError("no formula yet: train past sr_start first")
+            return self.distiller.policy
+        return super().policy(kind)
+
+    def summary(self) -> dict[str, Any]:
+        out = super().summary()
+        policy = self.distiller.policy
+        if policy is not None:
+            out["symbolic_eval"] = self.evaluate(greedy=False, policy=policy)
+            out["symbolic_eval_greedy"] = self.evaluate(greedy=True, policy=policy)
+            out["expressions"] = {k: str(e) for k, e in policy.expressions.items()}
+        out.update(sr_seconds=self.distiller.seconds, sr_fits=self.distiller.fitted,
+                   is_rollouts=self.is_rollouts)
+        return out
+
+    def save(self, out_dir: str | Path, logs: dict[str, CsvLog] | None = None) -> None:
+        super().save(out_dir, logs)
+        if self.distiller.policy is not None:
+            write_json(Path(out_dir) / "policy.json", self.distiller.policy.to_json())
+
+    def _load_extra(self, run_dir: Path) -> None:
+        path = run_dir / "policy.json"
+        if path.exists() and self.distiller.policy is None:
+            self.distiller.policy = SymbolicPolicy.from_json(read_json(path))
