@@ -124,3 +124,94 @@ def test_bad_ppo_input_is_one_line_exit_2(argv, needle, tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("sreinforce: ") and needle in err
     assert not (tmp_path / "r").exists()
+
+
+LUNAR = dict(n_envs=2, n_steps=128, batch_size=64, n_epochs=2, total_steps=1024,
+             checkpoint_every=1, eval_episodes=2)
+
+
+def test_resume_mid_episode_on_lunarlander_is_byte_identical(tmp_path):
+    """Box2D cannot save its state: the resumed run replays each env's unfinished episode
+    from its reset seed and actions and continues as if never stopped."""
+    ref, cut = tmp_path / "ref", tmp_path / "cut"
+    PPO.from_preset("ppo-lunarlander", seed=3, **LUNAR).learn(out=ref, progress=False)
+    PPO.from_preset("ppo-lunarlander", seed=3, **LUNAR).learn(512, out=cut, progress=False)
+    state = torch.load(cut / "checkpoint.pt", weights_only=True)
+    assert all(len(a) > 0 for a in state["vec"]["actions"])  # both envs are mid-episode
+    agent = PPO.resume(cut)
+    assert agent.remaining() == 512
+    agent.learn(agent.remaining(), out=cut, progress=False)
+    for name in ("metrics.csv", "updates.csv"):
+        assert (ref / name).read_bytes() == (cut / name).read_bytes(), name
+    a, b = torch.load(ref / "model.pt"), torch.load(cut / "model.pt")
+    assert all(torch.equal(a["net"][k], b["net"][k]) for k in a["net"])
+    assert json.loads((cut / "summary.json").read_text())["steps"] == 1024
+
+
+def test_replay_that_does_not_reproduce_the_state_is_a_user_error(tmp_path, capsys):
+    out = tmp_path / "r"
+    PPO.from_preset("ppo-lunarlander", seed=1, **LUNAR).learn(256, out=out, progress=False)
+    state = torch.load(out / "checkpoint.pt", weights_only=True)
+    state["vec"]["obs"][0, 0] += 1.0
+    torch.save(state, out / "checkpoint.pt")
+    assert main(["train", "--resume", str(out), "--quiet"]) == 2
+    assert "did not reproduce" in capsys.readouterr().err
+
+
+def test_one_and_two_experiment_workers_give_the_same_bytes(tmp_path):
+    from sreinforce.experiments.run import run_experiment
+
+    common = dict(presets=["ppo-cartpole"], seeds=2, algos=["ppo"], progress=False,
+                  overrides={"total_steps": 2048, "eval_episodes": 2})
+    run_experiment(tmp_path / "one", workers=1, **common)
+    run_experiment(tmp_path / "two", workers=2, **common)
+    for seed in (0, 1):
+        for name in ("metrics.csv", "updates.csv", "summary.json"):
+            a = (tmp_path / "one" / "ppo-cartpole" / "ppo" / f"seed{seed}" / name)
+            b = (tmp_path / "two" / "ppo-cartpole" / "ppo" / f"seed{seed}" / name)
+            if name == "summary.json":  # wall time differs; every other figure must not
+                da, db = json.loads(a.read_text()), json.loads(b.read_text())
+                for d in (da, db):
+                    d.pop("wall_seconds"), d.pop("time_split_seconds")
+                assert da == db
+            else:
+                assert a.read_bytes() == b.read_bytes(), name
+
+
+def test_s_ppo_cartpole_formula_beats_random_3x(tmp_path):
+    from sreinforce.algorithms.rollout import evaluate
+    from sreinforce.algorithms.s_ppo import SPPO
+    from sreinforce.envs import make_env
+    from tests.helpers import RandomPolicy
+
+    out = tmp_path / "s"
+    agent = SPPO.from_preset("ppo-cartpole", seed=0, total_steps=20_000, sr_start=20,
+                             sr_every=10, is_start=30, is_stop=60, sr_population=300,
+                             sr_warm_population=200, eval_episodes=20)
+    agent.learn(out=out, progress=False)
+    env = make_env("CartPole-v1")
+    random = evaluate(env, RandomPolicy(), 20, greedy=False)["mean"]
+    formula = evaluate(env, agent.symbolic_policy, 20, greedy=True)["mean"]
+    assert formula >= 3 * random, (formula, random)
+    s = json.loads((out / "summary.json").read_text())
+    assert s["symbolic_eval_greedy"]["mean"] == formula and s["is_rollouts"] == 4
+    assert (out / "policy.json").exists()
+    samplers = [r.split(",")[2] for r in (out / "updates.csv").read_text().splitlines()[1:]]
+    assert [i + 1 for i, x in enumerate(samplers) if x == "sym"] == [30, 40, 50, 60]
+    # the exported formula runs alone on raw observations
+    assert main(["evaluate", str(out), "--policy", "symbolic", "--greedy", "--episodes",
+                 "3"]) == 0
+
+
+def test_cli_resume_extends_total_steps_like_one_long_run(tmp_path, capsys):
+    args = ["train", "--preset", "ppo-pendulum", "--n-envs", "2", "--n-steps", "64",
+            "--n-epochs", "1", "--eval-episodes", "1", "--quiet", "--seed", "4"]
+    short, long = tmp_path / "short", tmp_path / "long"
+    assert main(args + ["--total-steps", "512", "--out", str(long)]) == 0
+    assert main(args + ["--total-steps", "256", "--out", str(short)]) == 0
+    assert main(["train", "--resume", str(short), "--total-steps", "512", "--quiet"]) == 0
+    for name in ("metrics.csv", "updates.csv"):
+        assert (short / name).read_bytes() == (long / name).read_bytes()
+    capsys.readouterr()
+    assert main(["train", "--resume", str(short), "--n-steps", "32"]) == 2
+    assert "n_steps (run: 64, command line: 32)" in capsys.readouterr().err

@@ -101,16 +101,23 @@ def cmd_resume(args: argparse.Namespace) -> int:
     run_dir = Path(args.resume)
     config = load_config(run_dir)
     names = {f.name for f in dataclasses.fields(Config)}
-    given = {k: v for k, v in vars(args).items() if k in names - {"episodes", "preset"}}
+    given = {k: v for k, v in vars(args).items()
+             if k in names - {"episodes", "total_steps", "preset"}}
     if args.preset:
         given["preset"] = args.preset
     recorded = config.to_dict()
     diffs = [f"{k} (run: {recorded[k]!r}, command line: {v!r})" for k, v in given.items()
              if json.dumps(recorded[k]) != json.dumps(list(v) if isinstance(v, tuple) else v)]
     if diffs:
-        raise UserError("--resume continues with the run's own config.json; only --episodes may "
-                        "change, these differ: " + "; ".join(diffs))
-    agent = registry()[config.algo].resume(run_dir, episodes=vars(args).get("episodes"))
+        raise UserError("--resume continues with the run's own config.json; only --episodes "
+                        "(--total-steps for PPO) may change, these differ: " + "; ".join(diffs))
+    if config.algo not in PPO_ALGOS and "total_steps" in vars(args):
+        raise UserError(f"--total-steps is a PPO setting, but this run's algo is {config.algo}")
+    if config.algo in PPO_ALGOS:  # PPO runs extend by --total-steps
+        agent = registry()[config.algo].resume(run_dir,
+                                                total_steps=vars(args).get("total_steps"))
+    else:
+        agent = registry()[config.algo].resume(run_dir, episodes=vars(args).get("episodes"))
     if agent.remaining() > 0:
         agent.learn(agent.remaining(), out=run_dir, progress=not args.quiet)
     else:
@@ -138,7 +145,9 @@ def cmd_train(args: argparse.Namespace) -> int:
 def _print_summary(out: Path) -> None:
     summary = json.loads((out / "summary.json").read_text())
     print(f"run directory: {out}")
-    print(f"final_return (mean of last 50 training episodes): {summary['final_return']:.2f}")
+    final = summary["final_return"]
+    print("final_return (mean of last 50 training episodes): "
+          + ("none finished" if final is None else f"{final:.2f}"))
     for key in ("nn_eval", "nn_eval_greedy", "symbolic_eval", "symbolic_eval_greedy"):
         if key in summary:
             e = summary[key]
