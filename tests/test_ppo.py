@@ -60,11 +60,13 @@ def _autograd_grads(net, obs, act, old, adv, ret, val, clip, clip_vf, ent_coef, 
     return [p.grad.clone() for p in net.parameters() if p.requires_grad]
 
 
-@pytest.mark.parametrize("discrete", [True, False])
+@pytest.mark.parametrize("head", ["discrete", "gaussian", "gsde"])
 @pytest.mark.parametrize("clip_vf", [0.0, 0.3])
-def test_hand_written_gradient_equals_autograd(discrete, clip_vf):
+def test_hand_written_gradient_equals_autograd(head, clip_vf):
     torch.manual_seed(0)
-    net = ActorCritic(5, (16, 16), "tanh", discrete, 3, log_std_init=-0.5)
+    discrete = head == "discrete"
+    net = ActorCritic(5, (16, 16), "tanh", discrete, 3, log_std_init=-0.5,
+                      use_sde=head == "gsde")
     b = 64
     obs = torch.randn(b, 5)
     act = torch.randint(0, 3, (b,)) if discrete else torch.randn(b, 3)

@@ -141,6 +141,10 @@ class Config:
     log_std_init: float = _help("PPO: initial state-independent log-std (Box actions)",
                                 default=0.0)
     ortho_init: bool = _help("PPO: orthogonal initialisation (SB3's ortho_init)", default=True)
+    use_sde: bool = _help("PPO: generalized state-dependent exploration (gSDE, Box actions): "
+                          "noise = latent(s) @ M, M ~ N(0, exp(log_std)) per env", default=False)
+    sde_sample_freq: int = _help("PPO: redraw the gSDE matrices every N steps; -1 = once per "
+                                 "rollout", default=-1)
     sr_states: int = _help("S-PPO: states per fit: the latest whole rollouts that hold at "
                            "least this many, a seeded random subset of each rollout where one "
                            "holds more", default=2048)
@@ -224,6 +228,8 @@ class Config:
             (self.target_kl >= 0, "target_kl must be >= 0 (0 = no early stop)"),
             (self.clip_obs > 0, f"clip_obs must be > 0, got {self.clip_obs}"),
             (self.sr_states >= 1, "sr_states must be >= 1"),
+            (self.sde_sample_freq == -1 or self.sde_sample_freq >= 1,
+             f"sde_sample_freq must be -1 or >= 1, got {self.sde_sample_freq}"),
             (self.activation in ("tanh", "relu"), "PPO's activation must be tanh or relu"),
             (not self.tensorboard, "--tensorboard is not supported by PPO runs"),
         ]
@@ -281,7 +287,8 @@ def regressor_params(config: Config, warm: bool) -> dict[str, Any]:
 PPO_FIELDS = ("total_steps", "n_envs", "vector_env", "n_steps", "batch_size", "n_epochs",
               "gae_lambda", "clip_range", "anneal_clip", "clip_range_vf", "vf_coef",
               "max_grad_norm", "normalize_advantage", "target_kl", "normalize_obs",
-              "normalize_reward", "clip_obs", "log_std_init", "ortho_init", "sr_states")
+              "normalize_reward", "clip_obs", "log_std_init", "ortho_init", "use_sde",
+              "sde_sample_freq", "sr_states")
 
 # `--algo ppo` without a preset starts from SB3's PPO defaults: 64x64 tanh, lr 3e-4.
 PPO_DEFAULTS: dict[str, Any] = dict(hidden=(64, 64), activation="tanh", lr=3e-4, gamma=0.99,
@@ -308,8 +315,7 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 # PPO presets: rl-baselines3-zoo's hyperparams/ppo.yml rows (commit 00128b5, read with the
 # search tool), SB3's PPO defaults for every key a row leaves out, plus S-PPO's distillation
-# schedule (ours, counted in updates; docs/ppo.md). The zoo's gSDE rows (Pendulum-v1,
-# MountainCarContinuous-v0) run with the state-independent log-std instead (docs/choices.md).
+# schedule (ours, counted in updates; docs/ppo.md).
 _PPO = dict(algo="ppo", hidden=(64, 64), activation="tanh", checkpoint_every=10,
             sr_population=1000, sr_generations=20, sr_warm_population=500,
             sr_warm_generations=5, sr_tournament=20, sr_max_length=25, sr_parsimony=0.001)
@@ -331,14 +337,14 @@ PRESETS.update({
                             sr_functions=("add", "sub", "mul", "div", "min", "max")),
     "ppo-pendulum": dict(_PPO, env="Pendulum-v1", total_steps=100_000, n_envs=4, n_steps=1024,
                          gae_lambda=0.95, gamma=0.9, n_epochs=10, ent_coef=0.0, lr=1e-3,
-                         clip_range=0.2, checkpoint_every=5, sr_start=8, sr_every=2,
-                         is_start=10, is_stop=20,
+                         clip_range=0.2, use_sde=True, sde_sample_freq=4, checkpoint_every=5,
+                         sr_start=8, sr_every=2, is_start=10, is_stop=20,
                          sr_functions=("add", "sub", "mul", "div", "min", "max")),
     "ppo-mountaincar": dict(_PPO, env="MountainCarContinuous-v0", total_steps=20_000,
                             normalize_obs=True, normalize_reward=True, n_envs=1, n_steps=8,
                             batch_size=256, gamma=0.9999, lr=7.77e-5, ent_coef=0.00429,
                             clip_range=0.1, n_epochs=10, gae_lambda=0.9, max_grad_norm=5.0,
-                            vf_coef=0.19, log_std_init=-3.29, ortho_init=False,
+                            vf_coef=0.19, log_std_init=-3.29, ortho_init=False, use_sde=True,
                             checkpoint_every=250, sr_start=500, sr_every=250, is_start=750,
                             is_stop=2250, sr_functions=("add", "sub", "mul", "div", "min",
                                                         "max")),
@@ -358,10 +364,9 @@ PRESET_NOTES = {
     "ppo-lunarlander": "zoo PPO LunarLanderContinuous-v2 row on -v3: 16 envs x 1024 steps, "
                        "batch 64, 4 epochs, gamma 0.999, lambda 0.98, ent 0.01, 1e6 steps",
     "ppo-pendulum": "zoo PPO Pendulum-v1: 4 envs x 1024 steps, lr 1e-3, gamma 0.9, 10 epochs, "
-                    "1e5 steps; gSDE replaced by a state-independent log-std",
+                    "gSDE every 4 steps, 1e5 steps",
     "ppo-mountaincar": "zoo PPO MountainCarContinuous-v0: normalize, 1 env x 8 steps, lr "
-                       "7.77e-5, log_std_init -3.29, 2e4 steps; gSDE replaced by a "
-                       "state-independent log-std",
+                       "7.77e-5, gSDE with log_std_init -3.29, 2e4 steps",
 }
 
 

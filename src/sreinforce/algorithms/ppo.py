@@ -85,7 +85,7 @@ class PPO:
                              else [f"mu(a{k})" for k in range(self.n_out)])
         torch.manual_seed(c.seed)
         self.net = ActorCritic(s.obs_dim, tuple(c.hidden), c.activation, self.discrete,
-                               self.n_out, c.log_std_init, c.ortho_init)
+                               self.n_out, c.log_std_init, c.ortho_init, c.use_sde)
         self.optimizer = FlatAdam([p for p in self.net.parameters() if p.requires_grad],
                                   lr=c.lr, eps=1e-5)
         self.obs_norm = ObsNormalizer(s.obs_dim, c.normalize_obs, c.clip_obs)
@@ -179,7 +179,10 @@ class PPO:
         obs_n = norm(raw)
         env_before = vec.env_seconds
         t0 = time.perf_counter()
+        sde = self.net.use_sde
         for t in range(t_max):
+            if sde and (t == 0 or (c.sde_sample_freq > 0 and t % c.sde_sample_freq == 0)):
+                self._policy.reset_noise(rng, n)
             obs_buf[t], raw_buf[t] = obs_n, raw
             actions, logp = self._act(sampler, raw, obs_n, rng)
             act_buf[t] = actions

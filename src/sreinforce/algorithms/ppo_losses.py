@@ -15,6 +15,7 @@ import numpy as np
 import torch
 
 LOG_2PI = math.log(2 * math.pi)
+SDE_EPS = 1e-6  # gSDE's variance floor (SB3's epsilon)
 
 
 def bootstrap_truncated(rewards: np.ndarray, truncated_at: list[tuple[int, int]],
@@ -110,6 +111,15 @@ def ppo_loss_grad(net: Any, obs: torch.Tensor, actions: torch.Tensor, old_logp: 
         index = actions.long().view(-1, 1)
         logp = lsm.gather(1, index).squeeze(1)
         entropy = -(p * lsm).sum(1)
+    elif net.use_sde:
+        h2 = hs_pi[-1] * hs_pi[-1]
+        std2 = torch.exp(2 * net.log_std)
+        var = torch.mm(h2, std2) + SDE_EPS
+        log_sigma = 0.5 * torch.log(var)
+        inv_std = torch.exp(-log_sigma)
+        z = (actions - out) * inv_std
+        logp = (-0.5 * z * z - log_sigma).sum(1) - 0.5 * LOG_2PI * net.n_out
+        entropy = (0.5 + 0.5 * LOG_2PI + log_sigma).sum(1)
     else:
         inv_std = torch.exp(-net.log_std)
         z = (actions - out) * inv_std
@@ -131,6 +141,11 @@ def ppo_loss_grad(net: Any, obs: torch.Tensor, actions: torch.Tensor, old_logp: 
         d_out = (p * -g.unsqueeze(1)).scatter_add_(1, index, g.unsqueeze(1))
         if ent_coef:
             d_out += (ent_coef / b) * p * (lsm + entropy.unsqueeze(1))
+    elif net.use_sde:  # d/d log_std_ik = std_ik^2 h_i^2 (g (z_k^2 - 1) - ent/b) / var_k
+        gz = g.unsqueeze(1) * z
+        d_out = gz * inv_std
+        w = (gz * z - g.unsqueeze(1) - ent_coef / b) / var
+        torch.mul(torch.mm(h2.t(), w), std2, out=net.log_std.grad)
     else:
         gz = g.unsqueeze(1) * z
         d_out = gz * inv_std

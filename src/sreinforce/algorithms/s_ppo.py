@@ -7,8 +7,8 @@ On the update clock u (``sr_start``, ``sr_every``, ``is_start``, ``is_stop`` cou
    and u % sr_every == 0 and a formula exists (whole rollouts, all envs), else by pi_theta.
    A formula rollout's behaviour log-probabilities take the place of log pi_old in PPO's
    ratio pi_theta / pi_sym, clipped as PPO clips, and for A < 0 also capped at ``is_clip``
-   (dual clip); discrete: a ~ pi_sym(.|s); Box: a = mu_sym(s) + sigma_theta z, the network's
-   state-independent sigma (docs/choices.md);
+   (dual clip); discrete: a ~ pi_sym(.|s); Box: a = mu_sym(s) + sigma_theta(s) z, plain
+   Gaussian noise with the network's std (gSDE: its marginal std at s) (docs/choices.md);
 3. after the update, if u >= sr_start and u % sr_every == 0: one fit per output on the raw
    states of the latest rollouts (at least ``sr_states`` of them), targets pi_theta(k|s)
    (discrete) or the mean action mu_theta(s) (Box). Formulas read **raw** observations (the
@@ -94,7 +94,7 @@ class SPPO(PPO):
             a = categorical_draw(p, rng)
             return a, np.log(p[np.arange(len(a)), a])
         mean, _ = policy.gaussian(raw)
-        std = self._policy.std
+        std = self._policy.marginal_std(self._policy.forward_latent(obs_n)[0])
         z = rng.standard_normal(mean.shape)
         logp = (-0.5 * z * z - np.log(std)).sum(1) - 0.5 * LOG_2PI * self.n_out
         return (mean + std * z).astype(np.float32), logp

@@ -81,12 +81,17 @@ class ActorCritic(nn.Module):
     sqrt(2) on hidden layers, 0.01 on the action layer, 1 on the value layer, zero biases."""
 
     def __init__(self, obs_dim: int, hidden: tuple[int, ...], activation: str, discrete: bool,
-                 n_out: int, log_std_init: float = 0.0, ortho_init: bool = True) -> None:
+                 n_out: int, log_std_init: float = 0.0, ortho_init: bool = True,
+                 use_sde: bool = False) -> None:
         super().__init__()
         self.discrete, self.activation, self.n_out = discrete, activation, n_out
+        self.use_sde = use_sde and not discrete
         self.pi = _mlp([obs_dim, *hidden, n_out])
         self.vf = _mlp([obs_dim, *hidden, 1])
-        self.log_std = nn.Parameter(torch.full((n_out,), float(log_std_init)),
+        # gSDE (Raffin et al. 2022, SB3's full_std, learn_features=False): one log-std per
+        # (latent unit, action dim); else one per action dim
+        shape = (hidden[-1], n_out) if self.use_sde else (n_out,)
+        self.log_std = nn.Parameter(torch.full(shape, float(log_std_init)),
                                     requires_grad=not discrete)
         if ortho_init:
             for layers, gain_out in ((self.pi, 0.01), (self.vf, 1.0)):
@@ -96,11 +101,15 @@ class ActorCritic(nn.Module):
                     nn.init.zeros_(m.bias)
 
     def _run(self, layers: nn.ModuleList, x: torch.Tensor) -> torch.Tensor:
+        return self._run_latent(layers, x)[1]
+
+    def _run_latent(self, layers: nn.ModuleList, x: torch.Tensor
+                    ) -> tuple[torch.Tensor, torch.Tensor]:
         act = _TORCH_FN[self.activation]
         for m in layers[:-1]:
             x = act(F.linear(x, m.weight, m.bias))
         last = layers[-1]
-        return F.linear(x, last.weight, last.bias)
+        return x, F.linear(x, last.weight, last.bias)
 
     def actor(self, obs: torch.Tensor) -> torch.Tensor:
         """Logits (discrete) or the mean action (Box)."""
@@ -112,11 +121,16 @@ class ActorCritic(nn.Module):
     def log_prob_entropy(self, obs: torch.Tensor, actions: torch.Tensor
                          ) -> tuple[torch.Tensor, torch.Tensor]:
         """log pi_theta(a|s) per row and the entropy per row (Box: the same for every row)."""
-        out = self.actor(obs)
+        latent, out = self._run_latent(self.pi, obs)
         if self.discrete:
             lsm = torch.log_softmax(out, dim=-1)
             logp = lsm.gather(1, actions.long().view(-1, 1)).squeeze(1)
             return logp, -(lsm.exp() * lsm).sum(-1)
+        if self.use_sde:
+            log_sigma = 0.5 * torch.log(sde_variance(latent.detach(), self.log_std))
+            z = (actions - out) * torch.exp(-log_sigma)
+            logp = (-0.5 * z * z - log_sigma).sum(-1) - 0.5 * LOG_2PI * self.n_out
+            return logp, (0.5 + 0.5 * LOG_2PI + log_sigma).sum(-1)
         z = (actions - out) * torch.exp(-self.log_std)
         logp = (-0.5 * z * z - self.log_std).sum(-1) - 0.5 * LOG_2PI * self.n_out
         entropy = (0.5 + 0.5 * LOG_2PI + self.log_std).sum().expand(len(obs))
@@ -124,6 +138,14 @@ class ActorCritic(nn.Module):
 
     def probs(self, obs: torch.Tensor) -> torch.Tensor:
         return torch.softmax(self.actor(obs), dim=-1)
+
+
+SDE_EPS = 1e-6
+
+
+def sde_variance(latent: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
+    """gSDE's per-row action variance: latent^2 @ exp(log_std)^2 + 1e-6 (SB3)."""
+    return torch.mm(latent * latent, torch.exp(2 * log_std)) + SDE_EPS
 
 
 class NumpyActorCritic:
@@ -138,33 +160,55 @@ class NumpyActorCritic:
         self.layers = [(m.weight.detach().numpy().T.copy(), m.bias.detach().numpy().copy())
                        for m in net.pi]
         self._act = _NP_FN[net.activation]
+        self.use_sde = net.use_sde
         self.std = np.exp(net.log_std.detach().numpy().astype(np.float64))
         self.normalizer = normalizer
+        self._noise: np.ndarray | None = None  # gSDE exploration matrices, one per env
 
-    def forward(self, obs_n: np.ndarray) -> np.ndarray:
-        """Logits or means for a batch of normalised observations."""
+    def forward_latent(self, obs_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(last hidden layer, logits or means) for a batch of normalised observations."""
         x = obs_n
         for w, b in self.layers[:-1]:
             x = self._act(x @ w + b)
         w, b = self.layers[-1]
-        return x @ w + b
+        return x, x @ w + b
+
+    def forward(self, obs_n: np.ndarray) -> np.ndarray:
+        return self.forward_latent(obs_n)[1]
+
+    def reset_noise(self, rng: np.random.Generator, n: int) -> None:
+        """gSDE: draw each env's exploration matrix, N(0, std) per (latent unit, action)."""
+        self._noise = rng.standard_normal((n, *self.std.shape)) * self.std
+
+    def marginal_std(self, latent: np.ndarray) -> np.ndarray:
+        """The action std per row: gSDE's sqrt(latent^2 @ std^2 + 1e-6), else the vector."""
+        if not self.use_sde:
+            return np.broadcast_to(self.std, (len(latent), len(self.std)))
+        return np.sqrt((latent.astype(np.float64) ** 2) @ (self.std**2) + SDE_EPS)
 
     def step(self, obs_n: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Actions for a batch of normalised observations (int64 or float32)."""
-        out = self.forward(obs_n).astype(np.float64)
+        latent, out = self.forward_latent(obs_n)
+        out = out.astype(np.float64)
         if self.discrete:
             return categorical_draw(softmax(out), rng)
+        if self.use_sde:
+            noise = np.einsum("ni,nij->nj", latent.astype(np.float64), self._noise)
+            return (out + noise).astype(np.float32)
         return (out + self.std * rng.standard_normal(out.shape)).astype(np.float32)
 
     def sample(self, obs: np.ndarray, rng: np.random.Generator) -> tuple[Any, float]:
-        out = self.forward(self.normalizer(np.asarray(obs)[None]))[0].astype(np.float64)
+        """One action for a raw observation (gSDE: independent noise of its marginal std)."""
+        latent, out = self.forward_latent(self.normalizer(np.asarray(obs)[None]))
+        out = out[0].astype(np.float64)
         if self.discrete:
             p = softmax(out[None])[0]
             a = int(categorical_draw(p[None], rng)[0])
             return a, math.log(max(p[a], 1e-300))
+        std = self.marginal_std(latent)[0]
         z = rng.standard_normal(out.shape)
-        logp = float(np.sum(-0.5 * z * z - np.log(self.std)) - 0.5 * LOG_2PI * len(z))
-        return out + self.std * z, logp
+        logp = float(np.sum(-0.5 * z * z - np.log(std)) - 0.5 * LOG_2PI * len(z))
+        return out + std * z, logp
 
     def greedy(self, obs: np.ndarray) -> Any:
         out = self.forward(self.normalizer(np.asarray(obs)[None]))[0]
