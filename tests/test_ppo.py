@@ -217,3 +217,17 @@ def test_cli_resume_extends_total_steps_like_one_long_run(tmp_path, capsys):
     capsys.readouterr()
     assert main(["train", "--resume", str(short), "--n-steps", "32"]) == 2
     assert "n_steps (run: 64, command line: 32)" in capsys.readouterr().err
+
+
+def test_iqm_bootstrap_and_paired_difference():
+    from sreinforce.experiments.ppo_report import iqm, iqm_interval, paired_difference
+
+    assert iqm([1, 2, 3, 4, 100]) == 3.0  # floor(5/4) = 1 dropped at each end
+    assert iqm([1, 2, 3, 4, 5, 6, 7, 80]) == 4.5
+    ci = iqm_interval([10.0, 10.0, 10.0])
+    assert ci["iqm"] == ci["ci95_low"] == ci["ci95_high"] == 10.0
+    ci = iqm_interval([0.0, 1.0, 2.0, 3.0, 50.0])
+    assert ci["ci95_low"] <= ci["iqm"] <= ci["ci95_high"] and ci["ci95_high"] > ci["ci95_low"]
+    d = paired_difference({0: 3.0, 1: 5.0, 2: 1.0}, {0: 1.0, 1: 2.0, 7: 0.0})
+    assert d["seeds"] == [0, 1] and d["per_seed"] == [2.0, 3.0] and d["mean"] == 2.5
+    assert abs(d["se"] - 0.5) < 1e-12  # std(ddof=1) = 0.7071, / sqrt(2)

@@ -17,6 +17,8 @@ import numpy as np
 
 from sreinforce.envs import make_env
 from sreinforce.errors import UserError
+from sreinforce.experiments.ppo_report import ppo_section
+from sreinforce.experiments.ppo_report import render as render_ppo
 from sreinforce.runio import read_csv, read_json, write_json
 
 FRESH_SEED_BASE = 20_000
@@ -61,6 +63,9 @@ def load_runs(exp_dir: Path) -> list[dict[str, Any]]:
                      "summary": read_json(summary_path),
                      "config": read_json(run_dir / "config.json")["config"],
                      "returns": np.array([float(r["return"]) for r in metrics]),
+                     # PPO runs: the global env step at which each episode ended
+                     "steps": np.array([float(r["step"]) for r in metrics])
+                     if metrics and "step" in metrics[0] else None,
                      "fits": read_csv(fits_path) if fits_path.exists() else []})
     return runs
 
@@ -229,10 +234,17 @@ def plot_preset(preset: str, runs: list[dict[str, Any]], path: Path) -> None:
     algos: dict[str, list[dict[str, Any]]] = {}
     for run in runs:
         algos.setdefault(run["algo"], []).append(run)
+    by_step = all(r["steps"] is not None for r in runs)  # PPO: against env steps
     for algo, group in sorted(algos.items()):
-        n = min(len(r["returns"]) for r in group)
-        curves = np.stack([moving_average(r["returns"][:n]) for r in group])
-        x = np.arange(1, n + 1)
+        if by_step:
+            x = np.linspace(max(min(r["steps"][0] for r in group), 1),
+                            min(r["steps"][-1] for r in group), 200)
+            curves = np.stack([np.interp(x, r["steps"], moving_average(r["returns"]))
+                               for r in group])
+        else:
+            n = min(len(r["returns"]) for r in group)
+            curves = np.stack([moving_average(r["returns"][:n]) for r in group])
+            x = np.arange(1, n + 1)
         mean, std = curves.mean(axis=0), curves.std(axis=0)
         style = "--" if algo.endswith("no-is") else "-"  # no-IS trains the NN as REINFORCE does
         line, = ax.plot(x, mean, lw=1.4, ls=style, label=f"{algo} ({len(group)} seeds)")
@@ -245,7 +257,7 @@ def plot_preset(preset: str, runs: list[dict[str, Any]], path: Path) -> None:
                        alpha=0.12, label="IS window")
         ax.axvline(c["sr_start"], color="grey", ls="--", lw=0.8, label="first SR fit")
     env = runs[0]["config"]["env"]
-    ax.set(title=f"{preset}: {env}", xlabel="episode",
+    ax.set(title=f"{preset}: {env}", xlabel="env step" if by_step else "episode",
            ylabel=f"training return (moving average {MOVING_AVERAGE})")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
@@ -305,6 +317,11 @@ def build_report(exp_dir: Path, out: Path | None = None, episodes: int = 100,
         entry["span_seconds"] = (max(s["end"] for s in spans) - min(s["start"] for s in spans)
                                  if spans else None)
         entry["run_seconds_total"] = float(sum(r["summary"]["wall_seconds"] for r in pruns))
+        ppo = ppo_section(entry["env"], pruns)
+        if ppo is not None:
+            entry["ppo"] = ppo
+            if "reference" in ppo:
+                entry["reference"] = ppo["reference"]
         presets[preset] = entry
         plot_preset(preset, pruns, out / f"{preset}.png")
     invocations = manifest.get("invocations", [])
@@ -394,6 +411,11 @@ def render_markdown(report: dict[str, Any]) -> str:
                 f"{_pct(r.get('sr_share'))} | {_pm(r.get('r2_heldout_median'), 3)} | "
                 f"{_pm(r.get('argmax_agree'), 3)} | {_pm(r.get('is_episodes'), 0)} | "
                 f"{r['wall_seconds']['mean']:.1f} |")
+    ppo = [(preset, p["ppo"]) for preset, p in report["presets"].items() if "ppo" in p]
+    if ppo:
+        lines += ["", "## PPO and S-PPO (issue 13)", ""]
+        for preset, section in ppo:
+            lines += render_ppo(preset, section)
     lines += ["", "## Best symbolic policy per algo", ""]
     for preset, p in report["presets"].items():
         for algo, b in p["best_symbolic"].items():
