@@ -231,3 +231,12 @@ def test_iqm_bootstrap_and_paired_difference():
     d = paired_difference({0: 3.0, 1: 5.0, 2: 1.0}, {0: 1.0, 1: 2.0, 7: 0.0})
     assert d["seeds"] == [0, 1] and d["per_seed"] == [2.0, 3.0] and d["mean"] == 2.5
     assert abs(d["se"] - 0.5) < 1e-12  # std(ddof=1) = 0.7071, / sqrt(2)
+
+
+def test_async_vector_env_gives_the_same_bytes_as_sync(tmp_path):
+    for mode in ("sync", "async"):
+        PPO.from_preset("ppo-lunarlander", seed=2, vector_env=mode,
+                        **dict(LUNAR, total_steps=512, n_epochs=1)).learn(
+            out=tmp_path / mode, progress=False)
+    for name in ("metrics.csv", "updates.csv"):
+        assert (tmp_path / "sync" / name).read_bytes() == (tmp_path / "async" / name).read_bytes()
