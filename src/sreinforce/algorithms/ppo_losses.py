@@ -103,8 +103,8 @@ def ppo_loss_grad(net: Any, obs: torch.Tensor, actions: torch.Tensor, old_logp: 
     ratio counts at most ``ratio_cap`` (dual-clip PPO, Ye et al. 2020), for off-policy rollouts.
     """
     act, b = net.activation, len(obs)
-    hs_pi, out = _forward(net.pi, obs, act)
-    hs_v, v = _forward(net.vf, obs, act)
+    hs_pi, out = _forward(net.pi_layers, obs, act)
+    hs_v, v = _forward(net.vf_layers, obs, act)
     if net.discrete:
         lsm = torch.log_softmax(out, dim=1)
         p = lsm.exp()
@@ -158,8 +158,8 @@ def ppo_loss_grad(net: Any, obs: torch.Tensor, actions: torch.Tensor, old_logp: 
     else:
         err = v - returns
         d_v = err * (2.0 * vf_coef / b)
-    _backward(net.pi, hs_pi, d_out, act)
-    _backward(net.vf, hs_v, d_v.unsqueeze(1), act)
+    _backward(net.pi_layers, hs_pi, d_out, act)
+    _backward(net.vf_layers, hs_v, d_v.unsqueeze(1), act)
     kl = ((ratio - 1) - log_ratio).mean()
     frac = ((ratio - 1).abs() > clip).float().mean()
     return [pg_loss, (err * err).mean(), entropy.mean(), kl, frac]
