@@ -102,7 +102,9 @@ def main() -> None:
     torch.set_num_threads(1)
     report = {"machine": {"nproc": os.cpu_count(), "platform": platform.platform(),
                           "note": "2-core CI-class machine, shared with other jobs"},
-              "torch_threads": 1, "seeds": args.seeds, "envs": {}}
+              "torch_threads": 1, "envs": {}}
+    if OUT.exists():  # keep the other envs' entries of an earlier call
+        report["envs"] = json.loads(OUT.read_text()).get("envs", {})
     for name in args.envs.split(","):
         preset, steps = CASES[name]
         runs: dict[str, list[dict]] = {"ours": [], "sb3": []}
@@ -115,7 +117,9 @@ def main() -> None:
                 runs["ours_s_ppo"].append(ours(preset, steps, seed, algo="s-ppo"))
             print(name, seed, {k: round(v[-1]["wall_seconds"], 1) for k, v in runs.items()},
                   {k: round(v[-1]["final_return"], 1) for k, v in runs.items()}, flush=True)
-        entry = {"preset": preset, "steps": steps, "runs": runs}
+        entry = {"preset": preset, "steps": steps, "seeds": args.seeds, "runs": runs,
+                 "command": f"python benchmarks/bench_ppo.py --seeds {args.seeds} --envs {name}"
+                            + (" --s-ppo" if args.s_ppo else "")}
         for who in runs:
             entry[who] = {k: median(runs[who], k) for k in ("wall_seconds", "non_env_seconds",
                                                             "final_return")}
