@@ -65,25 +65,26 @@ def explained_variance(pred: np.ndarray, target: np.ndarray) -> float:
     return float("nan") if var == 0 else 1.0 - float(np.var(target - pred)) / var
 
 
-def _forward(layers: Any, x: torch.Tensor, activation: str) -> tuple[list[torch.Tensor],
+def _forward(layers: list, x: torch.Tensor, activation: str) -> tuple[list[torch.Tensor],
                                                                      torch.Tensor]:
-    """An MLP's layer inputs (for the backward pass) and its output."""
+    """An MLP's layer inputs (for the backward pass) and its output; ``layers`` are (W, b)."""
     hs = [x]
-    for m in layers[:-1]:
-        x = torch.addmm(m.bias, x, m.weight.t())
+    for w, b in layers[:-1]:
+        x = torch.addmm(b, x, w.t())
         x = torch.tanh(x) if activation == "tanh" else torch.relu(x)
         hs.append(x)
-    return hs, torch.addmm(layers[-1].bias, x, layers[-1].weight.t())
+    w, b = layers[-1]
+    return hs, torch.addmm(b, x, w.t())
 
 
-def _backward(layers: Any, hs: list[torch.Tensor], d: torch.Tensor, activation: str) -> None:
+def _backward(layers: list, hs: list[torch.Tensor], d: torch.Tensor, activation: str) -> None:
     """Write d loss / d (W, b) of every layer into the parameters' ``.grad`` (in place)."""
     for i in range(len(layers) - 1, -1, -1):
-        m = layers[i]
-        torch.mm(d.t(), hs[i], out=m.weight.grad)
-        torch.sum(d, 0, out=m.bias.grad)
+        w, b = layers[i]
+        torch.mm(d.t(), hs[i], out=w.grad)
+        torch.sum(d, 0, out=b.grad)
         if i:
-            d = d.mm(m.weight)
+            d = d.mm(w)
             d = (torch.ops.aten.tanh_backward(d, hs[i]) if activation == "tanh"
                  else torch.ops.aten.threshold_backward(d, hs[i], 0))
 

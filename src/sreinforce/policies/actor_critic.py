@@ -93,8 +93,9 @@ class ActorCritic(nn.Module):
         shape = (hidden[-1], n_out) if self.use_sde else (n_out,)
         self.log_std = nn.Parameter(torch.full(shape, float(log_std_init)),
                                     requires_grad=not discrete)
-        # plain lists for the hand-written update: indexing an nn.ModuleList costs a module
-        self.pi_layers, self.vf_layers = list(self.pi), list(self.vf)
+        # (weight, bias) lists for the hand-written update: no nn.Module lookups per minibatch
+        self.pi_layers = [(m.weight, m.bias) for m in self.pi]
+        self.vf_layers = [(m.weight, m.bias) for m in self.vf]
         if ortho_init:
             for layers, gain_out in ((self.pi, 0.01), (self.vf, 1.0)):
                 for i, m in enumerate(layers):
