@@ -316,7 +316,7 @@ PRESETS: dict[str, dict[str, Any]] = {
 # PPO presets: rl-baselines3-zoo's hyperparams/ppo.yml rows (commit 00128b5, read with the
 # search tool), SB3's PPO defaults for every key a row leaves out, plus S-PPO's distillation
 # schedule (ours, counted in updates; docs/ppo.md).
-_PPO = dict(algo="ppo", hidden=(64, 64), activation="tanh", checkpoint_every=10,
+_PPO = dict(algo="ppo", hidden=(64, 64), activation="tanh", lr=3e-4, checkpoint_every=10,
             sr_population=1000, sr_generations=20, sr_warm_population=500,
             sr_warm_generations=5, sr_tournament=20, sr_max_length=25, sr_parsimony=0.001)
 PRESETS.update({
