@@ -154,7 +154,7 @@ def test_plan_layout_variants_and_overrides(tmp_path):
     (["--preset", "demo", "--seeds", "0"], "--seeds must be >= 1"),
     (["--preset", "demo", "--seeds", "3-x"], "--seeds: give N, A-B or a list"),
     (["--preset", "demo", "--seeds", "1,1"], "need distinct seeds"),
-    (["--preset", "demo", "--algos", "ppo"], "unknown algo 'ppo'"),
+    (["--preset", "demo", "--algos", "a2c"], "unknown algo 'a2c'"),
     (["--preset", "demo", "--set", "nosuch=1"], "--set wants key=value"),
     (["--preset", "demo", "--set", "lr=abc"], "cannot read 'abc'"),
     (["--preset", "demo", "--set", "lr=-1"], "lr must be > 0"),
