@@ -14,7 +14,16 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from sreinforce.config import ALGOS, MAX_SEED, PRESET_NOTES, PRESETS, Config, build
+from sreinforce.config import (
+    ALGOS,
+    MAX_SEED,
+    PPO_ALGOS,
+    PPO_DEFAULTS,
+    PRESET_NOTES,
+    PRESETS,
+    Config,
+    build,
+)
 from sreinforce.errors import Interrupted, UserError
 from sreinforce.runio import check_new_dir, make_dir
 
@@ -121,6 +130,8 @@ def resolve_config(args: argparse.Namespace) -> tuple[Config, str | None]:
     """The run's validated Config, and a note if the schedule was scaled (config.build)."""
     fields = {f.name for f in dataclasses.fields(Config)}
     overrides = {k: v for k, v in vars(args).items() if k in fields}
+    if not args.preset and overrides.get("algo") in PPO_ALGOS:
+        overrides = {**PPO_DEFAULTS, **overrides}  # SB3's PPO defaults where no flag says otherwise
     config, note = build(args.preset or None, overrides)
     return config.validate(), note
 
@@ -132,6 +143,16 @@ def _default_out(config: Config) -> Path:
     while out.exists():
         out, i = base.with_name(f"{base.name}-{i}"), i + 1
     return out
+
+
+def _callback_kwargs(config: Config, callbacks: list) -> dict:
+    """``learn``'s callback argument; PPO's update loop takes no callbacks yet."""
+    if config.algo in PPO_ALGOS:
+        if callbacks:
+            raise UserError("--eval-freq is not supported by PPO runs yet: evaluate the run "
+                            "after training with sreinforce evaluate")
+        return {}
+    return {"callback": callbacks}
 
 
 def _callbacks(args: argparse.Namespace) -> list:
@@ -147,26 +168,34 @@ def _callbacks(args: argparse.Namespace) -> list:
 
 
 def cmd_resume(args: argparse.Namespace) -> int:
-    from sreinforce.algorithms import resume
+    from sreinforce.algorithms import agent_class, resume
     from sreinforce.algorithms.rundir import load_config
     from sreinforce.runio import write_json
 
     run_dir = Path(args.resume)
     config = load_config(run_dir)
     names = {f.name for f in dataclasses.fields(Config)}
-    given = {k: v for k, v in vars(args).items() if k in names - {"episodes", "preset"}}
+    given = {k: v for k, v in vars(args).items()
+             if k in names - {"episodes", "total_steps", "preset"}}
     if args.preset:
         given["preset"] = args.preset
     recorded = config.to_dict()
     diffs = [f"{k} (run: {recorded[k]!r}, command line: {v!r})" for k, v in given.items()
              if json.dumps(recorded[k]) != json.dumps(list(v) if isinstance(v, tuple) else v)]
     if diffs:
-        raise UserError("--resume continues with the run's own config.json; only --episodes may "
-                        "change, these differ: " + "; ".join(diffs))
+        raise UserError("--resume continues with the run's own config.json; only --episodes "
+                        "(--total-steps for PPO) may change, these differ: " + "; ".join(diffs))
+    if config.algo not in PPO_ALGOS and "total_steps" in vars(args):
+        raise UserError(f"--total-steps is a PPO setting, but this run's algo is {config.algo}")
     callbacks = _callbacks(args)
-    agent = resume(run_dir, episodes=vars(args).get("episodes"))
+    if config.algo in PPO_ALGOS:  # PPO runs extend by --total-steps
+        agent = agent_class(config.algo).resume(run_dir,
+                                                total_steps=vars(args).get("total_steps"))
+    else:
+        agent = resume(run_dir, episodes=vars(args).get("episodes"))
     if agent.remaining() > 0:
-        agent.learn(agent.remaining(), out=run_dir, progress=not args.quiet, callback=callbacks)
+        agent.learn(agent.remaining(), out=run_dir, progress=not args.quiet,
+                    **_callback_kwargs(config, callbacks))
     else:
         write_json(run_dir / "summary.json", agent.summary())
     _print_summary(run_dir)
@@ -190,7 +219,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     make_dir(out)
     if note:
         print(f"sreinforce: {note}", file=sys.stderr)
-    agent.learn(out=out, progress=not args.quiet, force=args.force, callback=callbacks)
+    agent.learn(out=out, progress=not args.quiet, force=args.force,
+                **_callback_kwargs(config, callbacks))
     _print_summary(out)
     return 0
 
@@ -198,7 +228,9 @@ def cmd_train(args: argparse.Namespace) -> int:
 def _print_summary(out: Path) -> None:
     summary = json.loads((out / "summary.json").read_text())
     print(f"run directory: {out}")
-    print(f"final_return (mean of last 50 training episodes): {summary['final_return']:.2f}")
+    final = summary["final_return"]
+    print("final_return (mean of last 50 training episodes): "
+          + ("none finished" if final is None else f"{final:.2f}"))
     for key in ("nn_eval", "nn_eval_greedy", "symbolic_eval", "symbolic_eval_greedy"):
         if key in summary:
             e = summary[key]
@@ -214,8 +246,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def cmd_presets(args: argparse.Namespace) -> int:
     for name, values in PRESETS.items():
+        budget = (f"total_steps={values['total_steps']}" if "total_steps" in values
+                  else f"episodes={values['episodes']}")
         print(f"{name:12s} {values['env']:26s} hidden={','.join(map(str, values['hidden']))} "
-              f"lr={values['lr']:g} episodes={values['episodes']}  {PRESET_NOTES[name]}")
+              f"lr={values['lr']:g} {budget}  {PRESET_NOTES[name]}")
     return 0
 
 

@@ -1,4 +1,5 @@
-"""Training algorithms: REINFORCE (baseline) and S-REINFORCE (Algorithm 1 of the paper).
+"""Training algorithms: REINFORCE (baseline), S-REINFORCE (Algorithm 1 of the paper), PPO
+and S-PPO (PPO + the Distiller).
 
 :func:`registry` maps an algo name to its agent class; :func:`load` and :func:`resume` open a
 run directory with the class its config.json names. A new algorithm is a module here with an
@@ -13,10 +14,12 @@ from typing import Any
 
 def registry() -> dict[str, type]:
     """algo name -> agent class."""
+    from sreinforce.algorithms.ppo import PPO
     from sreinforce.algorithms.reinforce import Reinforce
+    from sreinforce.algorithms.s_ppo import SPPO
     from sreinforce.algorithms.s_reinforce import SReinforce
 
-    return {"reinforce": Reinforce, "s-reinforce": SReinforce}
+    return {"reinforce": Reinforce, "s-reinforce": SReinforce, "ppo": PPO, "s-ppo": SPPO}
 
 
 def agent_class(algo: str) -> type:
