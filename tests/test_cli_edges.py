@@ -159,4 +159,4 @@ def test_every_option_is_described_and_algo_lists_its_choices(capsys):
             assert action.help, (name, action.dest)
     with pytest.raises(SystemExit):
         main(["train", "--help"])
-    assert "--algo {reinforce,s-reinforce}" in capsys.readouterr().out
+    assert "--algo {reinforce,s-reinforce,ppo,s-ppo}" in capsys.readouterr().out

@@ -21,16 +21,20 @@ unfinished episode (replayed on resume, vec_env.py).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import time
+from collections.abc import Iterator
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 import torch
 
 from sreinforce import __version__
+from sreinforce.algorithms.callbacks import StopOnSigint
 from sreinforce.algorithms.optim import FlatAdam
 from sreinforce.algorithms.ppo_losses import (
     bootstrap_truncated,
@@ -39,6 +43,7 @@ from sreinforce.algorithms.ppo_losses import (
     ppo_loss_grad,
 )
 from sreinforce.algorithms.rollout import evaluate
+from sreinforce.algorithms.rundir import RunDir
 from sreinforce.algorithms.vec_env import VecEnv
 from sreinforce.config import PPO_DEFAULTS, Config, from_preset
 from sreinforce.envs import make_env, space_info
@@ -311,9 +316,7 @@ class PPO:
         start = time.perf_counter()
         first, last = self.update + 1, self.update + updates
         try:
-            from sreinforce.algorithms.base import _StopOnSigint
-
-            with _StopOnSigint(out_dir) as sigint:
+            with _stop_on_sigint(out_dir) as sigint:
                 self._start_envs()
                 for update in range(first, last + 1):
                     t0 = time.perf_counter()
@@ -501,15 +504,13 @@ class PPO:
     @classmethod
     def load(cls, run_dir: str | Path) -> PPO:
         """Load a run directory: config, networks, normaliser statistics, optimizer, counters."""
-        from sreinforce.algorithms import registry
-        from sreinforce.algorithms.base import load_config, read_checkpoint
-
         run_dir = Path(run_dir)
-        config = load_config(run_dir)
+        config = RunDir(run_dir).read_config()
         if cls.algo != config.algo:
-            cls = registry()[config.algo]
+            raise UserError(f"'{run_dir}' holds a {config.algo} run, not {cls.algo}: load it "
+                            "with sreinforce.algorithms.load")
         agent = cls(config=config)
-        state = read_checkpoint(run_dir)
+        state = RunDir(run_dir).read_checkpoint()
         try:
             if state is not None:
                 agent._restore(state)
@@ -536,10 +537,8 @@ class PPO:
                episodes: int | None = None) -> PPO:
         """Load the last checkpoint and cut the logs back to it; ``total_steps`` may extend
         the run. Then ``learn(agent.remaining(), out=run_dir)`` continues where it stopped."""
-        from sreinforce.algorithms.base import read_checkpoint
-
         run_dir = Path(run_dir)
-        state = read_checkpoint(run_dir)
+        state = RunDir(run_dir).read_checkpoint()
         if state is None:
             raise UserError(f"'{run_dir}' has no checkpoint to resume from")
         agent = cls.load(run_dir)
@@ -567,3 +566,16 @@ class PPO:
             self._vec.close()
             self._vec = None
 
+
+@contextlib.contextmanager
+def _stop_on_sigint(out_dir: Path | None) -> Iterator[Any]:
+    """Ctrl-C sets ``.stop`` while training into a run directory (the update finishes, then
+    the loop checkpoints); nothing changes without one."""
+    if out_dir is None:
+        yield SimpleNamespace(stop=False)
+        return
+    sigint = StopOnSigint(out_dir)
+    try:
+        yield sigint
+    finally:
+        sigint.close()
