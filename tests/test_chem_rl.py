@@ -118,15 +118,21 @@ def test_train_end_to_end_with_shipped_weights(tmp_path):
     from sreinforce.runio import read_json
 
     config = ReleaseConfig(algo="s-release", n_iterations=2, n_policy=2, n_policy_replay=4,
-                           n_to_generate=24, sr_start=1, sr_every=1, is_start=2,
-                           sr_population=20, sr_generations=2, max_tries=3, sr_sync=True)
+                           n_to_generate=24, eval_n=30, formula_n=20, fcd_n=10, sr_start=1,
+                           sr_every=1, is_start=2, sr_population=20, sr_generations=2,
+                           max_tries=3, sr_sync=True)
     summary = run(config, tmp_path / "run", log=lambda _: None)
     files = {p.name for p in (tmp_path / "run").iterdir()}
     assert {"summary.json", "report.md", "reward.png", "logp.png", "iterations.csv",
-            "formulas.json", "samples_after.csv"} <= files
+            "formulas.json", "samples_after.csv", "in_range.png", "molecules_before.png",
+            "molecules_after.png"} <= files
     saved = read_json(tmp_path / "run" / "summary.json")
-    assert saved["after"]["n"] == 24 and 0 <= saved["after"]["validity"] <= 1
-    assert len(summary["formulas_first_three"]) == 3 and "symbolic_policy_alone" in summary
+    after = saved["after"]
+    assert after["n"] == 30 and after["n_valid"] == round(30 * after["validity"]) > 10
+    assert 0 < after["intdiv"] < 1 and after["fcd"] > 0 and after["fcd_n"] == 10
+    # formula-only generation with the tiny budget runs and reports its validity
+    assert saved["formula_only"]["n"] == 20 and 0 <= saved["formula_only"]["validity"] <= 1
+    assert len(summary["formulas_first_three"]) == 3
 
 
 def test_kl_penalty_is_zero_at_the_prior_and_pulls_back_to_it():
@@ -200,3 +206,24 @@ def test_anneal_lr_steps_down_linearly_over_the_policy_steps():
     lrs = [step_lr(c, it, j) for it, j in ((1, 1), (1, 2), (26, 1), (50, 15))]
     assert lrs == pytest.approx([1e-3, 1e-3 * 749 / 750, 1e-3 * 375 / 750, 1e-3 / 750])
     assert step_lr(ReleaseConfig(lr=1e-3), 50, 15) == 1e-3
+
+
+def test_scaffold_bucket_pays_the_in_range_reward_while_the_bucket_is_not_full():
+    """Diversity filter: benzene-scaffold molecules share a bucket of 2 paid samples."""
+    from sreinforce.chem.molecules import crippen_logp
+    from sreinforce.chem.train import RepeatLimited, logp_reward
+
+    config = ReleaseConfig(scaffold_bucket=2)
+    predict = lambda smiles: np.array([crippen_logp(s) for s in smiles])  # noqa: E731
+    limited = RepeatLimited(logp_reward(predict, config), config)
+    # toluene (2.3), phenol (1.4), anisole (1.7): one scaffold; cyclohexylmethanol (1.3) another
+    assert limited(["Cc1ccccc1", "Oc1ccccc1", "COc1ccccc1", "OCC1CCCCC1"]).tolist() == [
+        11, 11, 1, 11]
+    assert limited(["Cc1ccccc1", "OCC1CCCCC1", "CCO", "C1CC"]).tolist() == [1, 11, 1, 0]
+    assert limited.scaffolds == {"c1ccccc1": 2 + 2, "C1CCCCC1": 2}
+    assert limited.penalised == 2 and not limited.counts  # repeat_limit is off
+    both = RepeatLimited(logp_reward(predict, ReleaseConfig(scaffold_bucket=3, repeat_limit=1)),
+                         ReleaseConfig(scaffold_bucket=3, repeat_limit=1))
+    assert both(["Cc1ccccc1", "c1ccccc1C", "Oc1ccccc1"]).tolist() == [11, 1, 11]
+    with pytest.raises(Exception, match="scaffold_bucket must be >= 0"):
+        ReleaseConfig(scaffold_bucket=-1).validate()

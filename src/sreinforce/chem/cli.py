@@ -127,6 +127,15 @@ def add_commands(sub) -> None:
                    help="a molecule earns the in-range reward for its first N samples only, "
                         "later ones earn the out-of-range reward (memory-assisted RL; "
                         "default 0 = off)")
+    p.add_argument("--scaffold-bucket", type=int, default=None,
+                   help="diversity filter (REINVENT): an in-range molecule earns the in-range "
+                        "reward while its Bemis-Murcko scaffold has fewer than N paid samples "
+                        "(default 0 = off)")
+    p.add_argument("--state", choices=("grammar", "fingerprint", "grammar+fingerprint"),
+                   default=None, help="S-ReLeaSE: the state the formulas see (default grammar)")
+    p.add_argument("--sr-molecules", type=int, default=None,
+                   help="S-ReLeaSE: molecules per fit, from the iteration's last policy steps "
+                        "(default 10 = the last step)")
     p.add_argument("--anneal-lr", action="store_true", default=None,
                    help="decay the learning rate linearly to 0 over the fine-tuning steps")
     p.add_argument("--sr-generations", type=int, default=None)

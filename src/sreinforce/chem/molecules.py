@@ -1,4 +1,5 @@
-"""RDKit helpers: sanitised parsing, Crippen logP, heavy atoms, 1024-bit Morgan fingerprints."""
+"""RDKit helpers: sanitised parsing, Crippen logP, heavy atoms, 1024-bit Morgan fingerprints
+(and a cache of the fingerprints of parsed prefixes, for `state`)."""
 
 from __future__ import annotations
 
@@ -48,21 +49,3 @@ def fingerprint_of(mol) -> np.ndarray:
 def _prefix_fp(prefix: str) -> bytes | None:
     mol = parse(prefix)
     return None if mol is None else np.packbits(fingerprint_of(mol).astype(np.uint8)).tobytes()
-
-
-def prefix_states(smiles: str) -> np.ndarray:
-    """The state before each token of ``<`` + smiles + ``>``: (len(smiles) + 1, 1024).
-
-    State t (before token t is chosen, t = 0..len(smiles)) is the Morgan fingerprint of the
-    longest prefix smiles[:k], k <= t, that RDKit parses; all zeros while no prefix parses
-    (the empty start state included). Parsed prefixes are cached across calls.
-    """
-    states = np.zeros((len(smiles) + 1, FP_BITS), dtype=np.float64)
-    current = np.zeros(FP_BITS, dtype=np.float64)
-    for t in range(len(smiles) + 1):
-        if t > 0:
-            packed = _prefix_fp(smiles[:t])
-            if packed is not None:
-                current = np.unpackbits(np.frombuffer(packed, dtype=np.uint8)).astype(np.float64)
-        states[t] = current
-    return states

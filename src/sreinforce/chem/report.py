@@ -37,6 +37,51 @@ def plot_rewards(path: Path, runs: dict[str, list[dict]]) -> None:
     plt.close(fig)
 
 
+def plot_in_range(path: Path, runs: dict[str, list[dict]]) -> None:
+    """Share of valid monitoring molecules in range (predictor) and validity per iteration."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    for name, rows in runs.items():
+        for ax, key in zip(axes, ("monitor_in_range", "monitor_valid"), strict=True):
+            x, y = _curve(rows, key)
+            ax.plot(x, 100 * y, label=name)
+    axes[0].set_title("in 1 < logP < 4 (predictor), % of valid monitoring molecules")
+    axes[1].set_title("valid, % of monitoring molecules")
+    for ax in axes:
+        ax.set_xlabel("iteration")
+        ax.set_ylabel("%")
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def draw_grid(path: Path, smiles: list[str], n: int = 12, per_row: int = 4) -> int:
+    """The first ``n`` valid molecules of ``smiles`` drawn by RDKit into one PNG, legend =
+    Crippen logP; returns how many were drawn (none: no file)."""
+    from rdkit.Chem import Draw
+
+    from sreinforce.chem.molecules import crippen_logp, parse
+
+    mols, legends = [], []
+    for s in smiles:
+        mol = parse(s)
+        if mol is not None:
+            mols.append(mol)
+            legends.append(f"logP {crippen_logp(s):.2f}")
+        if len(mols) == n:
+            break
+    if mols:
+        img = Draw.MolsToGridImage(mols, molsPerRow=per_row, subImgSize=(250, 200),
+                                   legends=legends)
+        img.save(str(path))
+    return len(mols)
+
+
 def plot_logp(path: Path, before: list[dict], after: list[dict], low: float, high: float,
               title: str) -> None:
     import matplotlib
@@ -69,33 +114,59 @@ def write_report(out: Path, summary: dict[str, Any], rows: list[dict], before: l
         other = read_json(compare / "config.json")["config"]["algo"]
         runs = {other: read_csv(compare / "iterations.csv"), config.algo: rows}
     plot_rewards(out / "reward.png", runs)
+    plot_in_range(out / "in_range.png", runs)
+    draw_grid(out / "molecules_before.png", [r["smiles"] for r in before])
+    draw_grid(out / "molecules_after.png", [r["smiles"] for r in after])
     plot_logp(out / "logp.png", before, after, config.logp_low, config.logp_high,
               f"{config.algo}, predictor: {config.predictor}")
     b, a = summary["before"], summary["after"]
     lines = [f"# {config.algo} run ({config.predictor} predictor)", "",
              f"{config.n_iterations} iterations x {config.n_policy} policy steps x "
-             f"{config.n_policy_replay} molecules; {config.n_to_generate} molecules per "
-             f"evaluation; fine-tuning took {summary['finetune_seconds'] / 60:.1f} min.", "",
+             f"{config.n_policy_replay} molecules; {config.n_to_generate} monitoring molecules "
+             f"per iteration, {b['n']} per evaluation (MOSES definitions, docs/chem.md); "
+             f"fine-tuning took {summary['finetune_seconds'] / 60:.1f} min.", "",
              "| metric | pretrained | fine-tuned |", "|---|---|---|"]
-    for key in ("validity", "uniqueness", "novelty", "in_range_rdkit", "in_range_predictor"):
-        lines.append(f"| {key} | {b[key]:.1%} | {a[key]:.1%} |")
-    for key in ("heavy_atoms_mean", "crippen_logp_mean", "predicted_logp_mean", "mean_reward"):
-        lines.append(f"| {key} | {b[key]:.2f} | {a[key]:.2f} |")
+    lines += metric_rows({"pretrained": b, "fine-tuned": a})
     lines += ["", "Goals (fine-tuned molecules):", ""] + goal_lines(summary)
     lines += ["", f"Corpus mean heavy atoms: {summary['corpus_heavy_atoms_mean']:.2f}. "
               f"Final policy reward (mean of the last 5 iterations): "
               f"{summary['final_reward']:.2f}; max {summary['max_policy_reward']:.2f}. "
               f"Capped replay slots: {summary['capped_total']}. Share of steps whose state "
               f"changed (fine-tuned valid samples): {summary['state_changed_share']:.1%}.", "",
-              "![reward](reward.png)", "", "![logP](logp.png)", "", "Sample molecules:", ""]
+              "![reward](reward.png)", "", "![in range](in_range.png)", "",
+              "![logP](logp.png)", "", "Pretrained generator:", "",
+              "![before](molecules_before.png)", "", "Fine-tuned:", "",
+              "![after](molecules_after.png)", "", "Sample molecules:", ""]
     lines += [f"- `{s}`" for s in summary["sample_molecules"][:10]]
     if "formulas_first_three" in summary:
         lines += ["", "Formulas (log pi before the softmax) of the first three tokens:", ""]
         lines += [f"- {k}: `{v}`" for k, v in summary["formulas_first_three"].items()]
-        s = summary["symbolic_policy_alone"]
-        lines += ["", f"Symbolic policy alone ({s['n']} molecules): validity {s['validity']:.1%}, "
-                  f"mean reward {s['mean_reward']:.2f}."]
+        s = summary["formula_only"]
+        lines += ["", f"Formulas alone ({s['n']} molecules, state '{config.state}'): validity "
+                  f"{s['validity']:.1%}, unique {s['uniqueness']:.1%}, in range (RDKit) "
+                  f"{s['in_range_rdkit']:.1%}, mean reward {s['mean_reward']:.2f}. Examples:",
+                  ""]
+        lines += [f"- `{m}`" for m in summary["formula_only_molecules"][:5]]
     (out / "report.md").write_text("\n".join(lines) + "\n")
+
+
+PERCENT = ("validity", "unique_1k", "unique_10k", "uniqueness", "novelty", "in_range_rdkit",
+           "in_range_predictor")
+NUMBERS = ("intdiv", "scaffold_share", "fcd", "sa_mean", "qed_mean", "heavy_atoms_mean",
+           "crippen_logp_mean", "predicted_logp_mean", "mean_reward")
+
+
+def _fmt(key: str, value: Any) -> str:
+    if value is None:
+        return "-"
+    return f"{value:.1%}" if key in PERCENT else f"{value:.3f}"
+
+
+def metric_rows(columns: dict[str, dict[str, Any]]) -> list[str]:
+    """Table rows, one per metric present in the first column."""
+    first = next(iter(columns.values()))
+    return [f"| {key} | " + " | ".join(_fmt(key, c.get(key)) for c in columns.values()) + " |"
+            for key in PERCENT + NUMBERS if key in first]
 
 
 GOALS = (("in_range_rdkit", ">=", 0.90), ("validity", ">=", 0.80), ("uniqueness", ">=", 0.90),

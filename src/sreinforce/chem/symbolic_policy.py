@@ -2,15 +2,18 @@
 
 Each formula f_k approximates log pi_theta(k | s) (the paper prints its formulas as log pi);
 pi_sym(k | s) = softmax_k(f(s)). Formula outputs are clipped to [-LOGIT_CLIP, LOGIT_CLIP] and a
-non-finite output counts as -LOGIT_CLIP, so the distribution is always proper. The state is the
-fingerprint of the longest parsable prefix (`molecules.prefix_states`).
+non-finite output counts as -LOGIT_CLIP, so the distribution is always proper. With ``bounds``
+(the least and greatest log pi_theta(k | s) each formula was fitted on) f_k is clipped to its
+range too: a formula then cannot make a token likelier than pi_theta ever made it on the fit's
+states when it extrapolates to a state it never saw. The state is one of `state.DESIGNS`, built
+as the molecule grows.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from sreinforce.chem.molecules import FP_BITS, _prefix_fp
+from sreinforce.chem.state import StateTracker, check_design, feature_names
 from sreinforce.chem.vocab import END_ID, N_TOKENS, START_ID, TOKENS
 from sreinforce.symbolic.expression import Expression
 
@@ -23,34 +26,44 @@ def log_softmax(z: np.ndarray) -> np.ndarray:
 
 
 class SymbolicTokenPolicy:
-    """pi_sym over the 45 tokens from 45 `Expression`s of the 1024 fingerprint bits."""
+    """pi_sym over the 45 tokens from 45 `Expression`s of the state (design ``design``)."""
 
-    def __init__(self, formulas: list[Expression]) -> None:
+    def __init__(self, formulas: list[Expression], design: str = "fingerprint",
+                 bounds: np.ndarray | None = None) -> None:
         if len(formulas) != N_TOKENS:
             raise ValueError(f"need {N_TOKENS} formulas, got {len(formulas)}")
+        self.design = check_design(design)
+        n = len(feature_names(design))
+        if any(f.n_features != n for f in formulas):
+            raise ValueError(f"formulas must take the {n} features of the '{design}' state")
         self.formulas = formulas
+        self.bounds = None if bounds is None else np.asarray(bounds, dtype=np.float64)
+        if self.bounds is not None and self.bounds.shape != (2, N_TOKENS):
+            raise ValueError(f"bounds must have shape (2, {N_TOKENS})")
 
     def log_probs(self, states: np.ndarray) -> np.ndarray:
-        """(n, 45) log pi_sym(k | s) for states (n, 1024)."""
+        """(n, 45) log pi_sym(k | s) for states (n, n_features)."""
         cols = []
         for f in self.formulas:
             v = np.broadcast_to(np.asarray(f.evaluate(states), dtype=np.float64),
                                 (states.shape[0],))
             cols.append(np.where(np.isfinite(v), v, -LOGIT_CLIP))
-        return log_softmax(np.clip(np.stack(cols, axis=1), -LOGIT_CLIP, LOGIT_CLIP))
+        z = np.clip(np.stack(cols, axis=1), -LOGIT_CLIP, LOGIT_CLIP)
+        if self.bounds is not None:
+            z = np.clip(z, self.bounds[0], self.bounds[1])
+        return log_softmax(z)
 
     def sample(self, n: int, max_length: int, rng: np.random.Generator
                ) -> tuple[list[np.ndarray], list[np.ndarray]]:
         """``n`` token sequences (``<`` .. ``>`` or cut at max_length) and per-token log pi_sym."""
         seqs = [[START_ID] for _ in range(n)]
         logps: list[list[float]] = [[] for _ in range(n)]
-        prefixes = [""] * n
-        states = np.zeros((n, FP_BITS))
+        trackers = [StateTracker(self.design) for _ in range(n)]
         alive = list(range(n))
         for _ in range(max_length + 1):
             if not alive:
                 break
-            lp = self.log_probs(states[alive])
+            lp = self.log_probs(np.stack([trackers[i].vector for i in alive]))
             p = np.exp(lp)
             u = rng.random(len(alive))
             tokens = np.minimum((p.cumsum(axis=1) < u[:, None]).sum(axis=1), N_TOKENS - 1)
@@ -62,10 +75,6 @@ class SymbolicTokenPolicy:
                 if tok == END_ID:
                     continue
                 still.append(i)
-                prefixes[i] += TOKENS[tok]
-                packed = _prefix_fp(prefixes[i])
-                if packed is not None:
-                    states[i] = np.unpackbits(np.frombuffer(packed, dtype=np.uint8))
+                trackers[i].push(TOKENS[tok])
             alive = still
         return [np.array(s) for s in seqs], [np.array(x) for x in logps]
-

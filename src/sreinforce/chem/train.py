@@ -26,6 +26,7 @@ import torch.nn.functional as F
 from sreinforce.algorithms.distill import Fitter, r2_score, sr_seed
 from sreinforce.algorithms.losses import is_loss
 from sreinforce.chem.generator import StackGRU
+from sreinforce.chem.state import DESIGNS, feature_names
 from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy
 from sreinforce.chem.vocab import END_ID, decode, in_alphabet, pad_ids
 from sreinforce.errors import UserError
@@ -55,6 +56,13 @@ class ReleaseConfig:
     """Molecules per policy-gradient step (ReLeaSE n_policy_replay / n_batch)."""
     n_to_generate: int = 1000
     """Molecules sampled after each iteration for monitoring."""
+    eval_n: int = 10000
+    """Molecules sampled from the pretrained and the fine-tuned generator for the before/after
+    metrics (MOSES's 10,000; `metrics.benchmark`)."""
+    formula_n: int = 1000
+    """S-ReLeaSE: molecules sampled from the final formulas alone for their metrics."""
+    fcd_n: int = 2000
+    """Valid molecules of each evaluation that enter the FCD (ChemNet is slow on a CPU)."""
     gamma: float = 0.97
     """Discount: token t of a molecule with reward R gets weight R * gamma^t (ReLeaSE's code)."""
     baseline: str = "none"
@@ -70,6 +78,11 @@ class ReleaseConfig:
     later samples of it earn reward_out, so the update stops piling probability onto a few
     molecules (Blaschke et al. 2020's memory-assisted RL, with buckets of identical molecules).
     Monitoring and the final evaluation use the plain reward."""
+    scaffold_bucket: int = 0
+    """REINVENT-style diversity filter (not in ReLeaSE or the paper; 0 = off): an in-range
+    molecule earns reward_in only while its Bemis-Murcko scaffold's bucket holds fewer than
+    ``scaffold_bucket`` paid samples, reward_out after (Blaschke et al. 2020; REINVENT 4's
+    IdenticalMurckoScaffold filter). Monitoring and the final evaluation use the plain reward."""
     anneal_lr: bool = False
     """Decay the learning rate linearly from lr to 0 over the n_iterations x n_policy steps,
     lr_k = lr (1 - (k-1)/K) at step k (not in ReLeaSE or the paper; as the control tasks'
@@ -110,6 +123,16 @@ class ReleaseConfig:
     """Clip of the per-token IS ratios pi_theta / pi_sym (0 = none)."""
     sr_sync: bool = False
     """Fit in line instead of in the background worker."""
+    state: str = "grammar"
+    """State of a partial SMILES the formulas see (`state.DESIGNS`): 'grammar' (ring labels
+    open, branch depth, valence left, last token..., docs/chem.md), 'fingerprint' (Morgan bits
+    of the longest parsable prefix) or 'grammar+fingerprint'."""
+    sr_bounds: bool = True
+    """Clip each formula to the range of the log pi_theta it was fitted on
+    (`SymbolicTokenPolicy`); not in the paper."""
+    sr_molecules: int = 10
+    """Molecules of each fit: those of the iteration's last ``ceil(sr_molecules /
+    n_policy_replay)`` policy steps, the newest first (10 = the last step only)."""
     seed: int = 0
     extra: dict = field(default_factory=dict)
     """Free-form notes stored with the config."""
@@ -119,12 +142,16 @@ class ReleaseConfig:
             raise UserError(f"algo must be release or s-release, got '{self.algo}'")
         if self.predictor not in ("crippen", "experimental"):
             raise UserError(f"predictor must be crippen or experimental, got '{self.predictor}'")
-        if self.repeat_limit < 0:
-            raise UserError(f"repeat_limit must be >= 0 (0 = off), got {self.repeat_limit}")
-        for name in ("n_iterations", "n_policy", "n_policy_replay", "n_to_generate",
-                     "max_tries", "sr_every", "sr_start"):
+        for name in ("repeat_limit", "scaffold_bucket"):
+            if getattr(self, name) < 0:
+                raise UserError(f"{name} must be >= 0 (0 = off), got {getattr(self, name)}")
+        for name in ("n_iterations", "n_policy", "n_policy_replay", "n_to_generate", "eval_n",
+                     "formula_n", "fcd_n",
+                     "max_tries", "sr_every", "sr_start", "sr_molecules"):
             if getattr(self, name) < 1:
                 raise UserError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.state not in DESIGNS:
+            raise UserError(f"state must be one of {', '.join(DESIGNS)}, got '{self.state}'")
         if self.baseline not in ("none", "mean"):
             raise UserError(f"baseline must be none or mean, got '{self.baseline}'")
         if not 0 < self.gamma <= 1:
@@ -141,7 +168,8 @@ class ReleaseConfig:
                     p_crossover=self.sr_p_crossover, p_subtree_mutation=self.sr_p_subtree,
                     p_hoist_mutation=self.sr_p_hoist, p_point_mutation=self.sr_p_point,
                     parsimony_coefficient=self.sr_parsimony,
-                    function_set=tuple(self.sr_functions), max_length=self.sr_max_length)
+                    function_set=tuple(self.sr_functions), max_length=self.sr_max_length,
+                    variable_names=feature_names(self.state))
 
 
 def logp_reward(predict: Callable[[list[str]], np.ndarray], config: ReleaseConfig) -> RewardFn:
@@ -160,25 +188,39 @@ def logp_reward(predict: Callable[[list[str]], np.ndarray], config: ReleaseConfi
 
 
 class RepeatLimited:
-    """``reward_fn`` with the ``repeat_limit`` memory: the in-range reward of a molecule is paid
-    for its first ``limit`` samples (counted in call order, by canonical SMILES, or the string
-    itself when RDKit cannot parse it); ``penalised``
-    counts the samples paid reward_out instead."""
+    """``reward_fn`` with memories: the in-range reward of a molecule is paid while its
+    bucket holds fewer samples than the bucket's limit; later samples earn reward_out.
+
+    Buckets, counted in call order over the in-range samples: identical molecules (RDKit
+    canonical SMILES, or the string itself when RDKit cannot parse it; limit ``repeat_limit``)
+    and, REINVENT's diversity filter, identical Bemis-Murcko scaffolds (limit
+    ``scaffold_bucket``; acyclic molecules share the empty scaffold). A limit of 0 is off.
+    ``penalised`` counts the samples paid reward_out by either memory."""
 
     def __init__(self, reward_fn: RewardFn, config: ReleaseConfig) -> None:
         self.reward_fn, self.config = reward_fn, config
         self.counts: dict[str, int] = {}
+        self.scaffolds: dict[str, int] = {}
         self.penalised = 0
 
     def __call__(self, smiles: list[str]) -> np.ndarray:
+        from sreinforce.chem.metrics import scaffold
         from sreinforce.chem.molecules import canonical
 
+        c = self.config
         r = np.array(self.reward_fn(smiles), dtype=float)
-        for i in np.flatnonzero(r == self.config.reward_in):
+        for i in np.flatnonzero(r == c.reward_in):
             key = canonical(smiles[i]) or smiles[i]
-            self.counts[key] = self.counts.get(key, 0) + 1
-            if self.counts[key] > self.config.repeat_limit:
-                r[i] = self.config.reward_out
+            paid = True
+            if c.repeat_limit:
+                self.counts[key] = self.counts.get(key, 0) + 1
+                paid = self.counts[key] <= c.repeat_limit
+            if c.scaffold_bucket and paid:
+                bucket = scaffold(key)
+                self.scaffolds[bucket] = self.scaffolds.get(bucket, 0) + 1
+                paid = self.scaffolds[bucket] <= c.scaffold_bucket
+            if not paid:
+                r[i] = c.reward_out
                 self.penalised += 1
         return r
 
@@ -272,12 +314,12 @@ def policy_step(model: StackGRU, opt: torch.optim.Optimizer, batch: dict[str, An
 def sr_requests(model: StackGRU, seqs: list[np.ndarray], rewards: np.ndarray,
                 config: ReleaseConfig, iteration: int) -> tuple[list[dict], dict[str, Any]]:
     """45 fit requests: states of the valid molecules -> log pi_theta(k | s_t), k = 0..44."""
-    from sreinforce.chem.molecules import prefix_states
+    from sreinforce.chem.state import prefix_states
 
     keep = [s for s, r in zip(seqs, rewards, strict=True) if r != 0]
     if not keep:
         return [], {}
-    X = np.concatenate([prefix_states(finished_smiles(s)) for s in keep])
+    X = np.concatenate([prefix_states(finished_smiles(s), config.state) for s in keep])
     ids, mask = pad_ids(keep)
     with torch.no_grad():
         logits = F.log_softmax(model(torch.from_numpy(ids)), dim=-1).double().numpy()
@@ -286,7 +328,8 @@ def sr_requests(model: StackGRU, seqs: list[np.ndarray], rewards: np.ndarray,
     changed = float(np.mean(np.any(X[1:] != X[:-1], axis=1))) if len(X) > 1 else 0.0
     reqs = [{"params": params, "seed": sr_seed(config.seed, iteration, k), "X": X,
              "y": Y[:, k], "warm": None} for k in range(Y.shape[1])]
-    return reqs, {"rows": len(X), "state_changed_share": changed, "X": X, "Y": Y}
+    return reqs, {"rows": len(X), "state_changed_share": changed, "X": X, "Y": Y,
+                  "bounds": config.sr_bounds}
 
 
 def step_lr(config: ReleaseConfig, it: int, j: int) -> float:
@@ -318,9 +361,10 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
     fitter = Fitter(sync=config.sr_sync) if s_release else None
     fit_data: dict[int, dict[str, Any]] = {}
     fits: list[dict[str, Any]] = []
-    formulas: list[Expression] | None = None
+    sym_policy: SymbolicTokenPolicy | None = None
     rows, start = [], time.time()
-    policy_reward_fn = RepeatLimited(reward_fn, config) if config.repeat_limit else reward_fn
+    policy_reward_fn = (RepeatLimited(reward_fn, config)
+                        if config.repeat_limit or config.scaffold_bucket else reward_fn)
     csv = CsvLog(out / "iterations.csv", ITERATION_COLUMNS) if out else None
     try:
         for it in range(1, config.n_iterations + 1):
@@ -328,16 +372,17 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
             # The formulas fitted at iteration it - sr_every are used at iteration it.
             if s_release and fitter.has(it - config.sr_every):
                 w0 = time.time()
-                formulas, fit_info = _collect(fitter, it - config.sr_every, fit_data)
+                sym_policy, fit_info = _collect(fitter, it - config.sr_every, fit_data,
+                                                config.state)
                 fits.append(fit_info)
                 sr_wait = time.time() - w0
-            policy_rewards, capped, is_stats, kls = [], 0, {}, []
+            policy_rewards, capped, is_stats, kls, recent = [], 0, {}, [], []
             for j in range(1, config.n_policy + 1):
                 use_is = (s_release and j == 1 and it >= config.is_start
-                          and it % config.sr_every == 0 and formulas is not None)
+                          and it % config.sr_every == 0 and sym_policy is not None)
                 if use_is:
-                    policy = SymbolicTokenPolicy(formulas)
-                    sampler = lambda n, p=policy: p.sample(n, model.config.max_length, np_rng)  # noqa: E731
+                    sampler = lambda n, p=sym_policy: p.sample(  # noqa: E731
+                        n, model.config.max_length, np_rng)
                 else:
                     sampler = lambda n: nn_sample(model, n, gen)  # noqa: E731
                 batch = replay_batch(sampler, policy_reward_fn, config.n_policy_replay,
@@ -345,6 +390,8 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
                 for group in opt.param_groups:
                     group["lr"] = step_lr(config, it, j)
                 stats = policy_step(model, opt, batch, config, use_is, prior)
+                recent = (recent + [batch])[-math.ceil(config.sr_molecules
+                                                        / config.n_policy_replay):]
                 policy_rewards.append(float(batch["rewards"].mean()))
                 capped += batch["capped"]
                 if "kl_prior" in stats:
@@ -354,7 +401,9 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
                     is_stats["is_valid"] = float(np.mean(batch["rewards"] != 0))
                 if (j == config.n_policy and s_release and it >= config.sr_start
                         and it % config.sr_every == 0):
-                    reqs, info = sr_requests(model, batch["seqs"], batch["rewards"], config, it)
+                    seqs = [s for b in reversed(recent) for s in b["seqs"]][:config.sr_molecules]
+                    rews = np.concatenate([b["rewards"] for b in reversed(recent)])
+                    reqs, info = sr_requests(model, seqs, rews[:len(seqs)], config, it)
                     if reqs:
                         fitter.submit(it, reqs)
                         fit_data[it] = info
@@ -376,34 +425,38 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
                 + (f", IS ratio mean {is_stats['is_ratio_mean']:.3g}" if is_stats else ""))
         if s_release:
             for pending in sorted(fit_data):
-                formulas, fit_info = _collect(fitter, pending, fit_data)
+                sym_policy, fit_info = _collect(fitter, pending, fit_data, config.state)
                 fits.append(fit_info)
     finally:
         if fitter:
             fitter.close()
         if csv:
             csv.close()
-    return {"rows": rows, "fits": fits, "formulas": formulas,
+    return {"rows": rows, "fits": fits, "policy": sym_policy,
+            "formulas": None if sym_policy is None else sym_policy.formulas,
             "seconds": time.time() - start,
             "repeat_penalised": getattr(policy_reward_fn, "penalised", 0)}
 
 
-def _collect(fitter: Fitter, it: int, fit_data: dict[int, dict[str, Any]]
-             ) -> tuple[list[Expression], dict[str, Any]]:
-    """Formulas of fit ``it`` and their fidelity on the data they were fitted on."""
+def _collect(fitter: Fitter, it: int, fit_data: dict[int, dict[str, Any]], state: str
+             ) -> tuple[SymbolicTokenPolicy, dict[str, Any]]:
+    """pi_sym of fit ``it`` and its fidelity on the data it was fitted on."""
     results = fitter.result(it)
     info = fit_data.pop(it)
     exprs = [Expression.from_json(r["expression"]) for r in results]
     X, Y = info["X"], info["Y"]
     r2 = [r2_score(Y[:, k], np.broadcast_to(np.asarray(e.evaluate(X), float), (len(X),)))
           for k, e in enumerate(exprs)]
-    lp = SymbolicTokenPolicy(exprs).log_probs(X)
+    bounds = np.stack([Y.min(axis=0), Y.max(axis=0)]) if info["bounds"] else None
+    policy = SymbolicTokenPolicy(exprs, state, bounds)
+    lp = policy.log_probs(X)
     kl = float(np.mean(np.sum(np.exp(Y) * (Y - lp), axis=1)))
-    return exprs, {"iteration": it, "rows": info["rows"],
+    return policy, {"iteration": it, "rows": info["rows"],
                    "state_changed_share": info["state_changed_share"],
                    "r2_median": float(np.median(r2)), "kl_nn_to_sym": kl,
                    "fit_seconds": float(sum(r["seconds"] for r in results)),
-                   "formulas": [str(e) for e in exprs]}
+                   "formulas": [str(e) for e in exprs],
+                   "bounds": None if bounds is None else bounds.tolist()}
 
 
 def config_dict(config: ReleaseConfig) -> dict[str, Any]:
@@ -422,6 +475,7 @@ def run(config: ReleaseConfig, out: Path, generator: str | None = None,
     """``sreinforce chem train``: fine-tune, evaluate before/after, write the run directory."""
     from sreinforce.chem import weights
     from sreinforce.chem.evaluate import corpus_stats, describe
+    from sreinforce.chem.metrics import benchmark
     from sreinforce.chem.report import write_report
     from sreinforce.chem.vocab import load_corpus
 
@@ -443,14 +497,18 @@ def run(config: ReleaseConfig, out: Path, generator: str | None = None,
 
     from sreinforce.chem.molecules import is_valid
 
-    def metrics(smiles: list[str]) -> tuple[dict[str, float], list[dict]]:
+    reference = tuple(sorted(corpus_canon))
+
+    def metrics(smiles: list[str], full: bool = True) -> tuple[dict[str, float], list[dict]]:
         m, rows = describe(smiles, predictor.predict, corpus_canon, config.logp_low,
                            config.logp_high)
         m["mean_reward"] = float(reward_fn(smiles).mean())
+        if full:
+            m.update(benchmark(smiles, corpus_canon, reference, config.fcd_n))
         return m, rows
 
     t0 = time.time()
-    before, before_rows = metrics(_sample_smiles(model, config.n_to_generate, eval_gen))
+    before, before_rows = metrics(_sample_smiles(model, config.eval_n, eval_gen))
     log(f"before: valid {before['validity']:.1%}, in range (RDKit) {before['in_range_rdkit']:.1%}")
 
     def monitor(m: StackGRU, it: int) -> dict[str, float]:
@@ -467,12 +525,13 @@ def run(config: ReleaseConfig, out: Path, generator: str | None = None,
                 "monitor_logp_mean": float(logp.mean()) if len(logp) else None}
 
     result = finetune(model, reward_fn, config, monitor=monitor, log=log, out=out)
-    after, after_rows = metrics(_sample_smiles(model, config.n_to_generate, eval_gen))
+    after, after_rows = metrics(_sample_smiles(model, config.eval_n, eval_gen))
     log(f"after: valid {after['validity']:.1%}, in range (RDKit) {after['in_range_rdkit']:.1%}")
-    from sreinforce.chem.molecules import prefix_states
+    from sreinforce.chem.state import prefix_states
 
     changed = [np.any(st[1:] != st[:-1], axis=1).mean()
-               for st in (prefix_states(r["smiles"]) for r in after_rows if r["valid"])]
+               for st in (prefix_states(r["smiles"], config.state)
+                          for r in after_rows if r["valid"])]
     summary: dict[str, Any] = {
         "algo": config.algo, "predictor": config.predictor,
         "predictor_held_r2": pred_meta.get("held_r2"),
@@ -487,21 +546,22 @@ def run(config: ReleaseConfig, out: Path, generator: str | None = None,
         "finetune_seconds": result["seconds"], "total_seconds": time.time() - t0,
         "sample_molecules": [r["smiles"] for r in after_rows if r["valid"]][:20],
     }
-    if config.algo == "s-release" and result["formulas"] is not None:
-        from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy
+    if config.algo == "s-release" and result["policy"] is not None:
         from sreinforce.chem.vocab import TOKENS
 
+        sym = result["policy"]
         write_json(out / "formulas.json", {
-            "tokens": list(TOKENS), "fits": result["fits"],
-            "final": [e.to_json() for e in result["formulas"]]})
-        sym = SymbolicTokenPolicy(result["formulas"])
-        n_sym = min(200, config.n_to_generate)
-        seqs, _ = sym.sample(n_sym, model.config.max_length, np.random.default_rng(config.seed))
-        sym_metrics, _ = metrics([finished_smiles(s) for s in seqs])
-        summary["symbolic_policy_alone"] = sym_metrics
-        summary["formulas_first_three"] = {repr(TOKENS[k]): str(result["formulas"][k])
+            "tokens": list(TOKENS), "state": config.state, "fits": result["fits"],
+            "final": [e.to_json() for e in sym.formulas],
+            "final_bounds": None if sym.bounds is None else sym.bounds.tolist()})
+        seqs, _ = sym.sample(config.formula_n, model.config.max_length,
+                             np.random.default_rng(config.seed))
+        sym_metrics, sym_rows = metrics([finished_smiles(s) for s in seqs], full=False)
+        summary["formula_only"] = sym_metrics
+        summary["formula_only_molecules"] = [r["smiles"] for r in sym_rows if r["valid"]][:20]
+        summary["formulas_first_three"] = {repr(TOKENS[k]): str(sym.formulas[k])
                                            for k in range(3)}
-        summary["fits"] = [{k: v for k, v in f.items() if k != "formulas"}
+        summary["fits"] = [{k: v for k, v in f.items() if k not in ("formulas", "bounds")}
                            for f in result["fits"]]
     from sreinforce.chem.generator import save as save_generator
 
