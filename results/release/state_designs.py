@@ -1,11 +1,12 @@
 """Measure each state design of S-ReLeaSE's formulas on the shipped generator (issue 16).
 
 For each design and fit size N: sample N valid molecules from the pretrained generator, fit the
-45 SRs (the run's settings, `ReleaseConfig.sr_params`) on their states -> log pi_theta, then
-report the held-out median R2 (200 other valid molecules), the held-out KL(pi_theta || pi_sym)
-and the validity of molecules sampled from pi_sym alone.
+45 SRs (the run's settings, `ReleaseConfig.sr_params`, 3 SR seeds: those of fits at iterations
+5, 10, 15) on their states -> log pi_theta, then report the held-out median R2 (200 other
+valid molecules), the held-out KL(pi_theta || pi_sym) and the validity of 1,000 molecules
+sampled from pi_sym alone (formulas clipped to their fitted range, the default `sr_bounds`).
 
-    PYTHONPATH=src python results/release/state_designs.py OUT.json [design:N ...]
+    PYTHONPATH=src python results/release/state_designs.py OUT.json [design:N[:generations] ...]
 """
 
 import json
@@ -34,27 +35,28 @@ while len(valid) < 250:
     valid += [s for s in seqs if is_valid(finished_smiles(s))]
 held, pool = valid[:200], valid[200:]
 results = []
-for case in cases:
-    design, n = case.split(":")
+for case, sr_it in ((c, it) for c in cases for it in (5, 10, 15)):
+    design, n, *gens = case.split(":")
     n = int(n)
-    config = ReleaseConfig(state=design, seed=0)
+    config = ReleaseConfig(state=design, seed=0, sr_generations=int(gens[0]) if gens else 50)
     t0 = time.process_time()
-    reqs, info = sr_requests(model, pool[:n], np.ones(n), config, iteration=5)
+    reqs, info = sr_requests(model, pool[:n], np.ones(n), config, iteration=sr_it)
     fits = [fit_one(r) for r in reqs]
     fit_cpu = time.process_time() - t0
     exprs = [Expression.from_json(f["expression"]) for f in fits]
-    _, held_info = sr_requests(model, held, np.ones(len(held)), config, iteration=5)
+    _, held_info = sr_requests(model, held, np.ones(len(held)), config, iteration=sr_it)
     X, Y = held_info["X"], held_info["Y"]
     r2 = [r2_score(Y[:, k], np.broadcast_to(np.asarray(e.evaluate(X), float), (len(X),)))
           for k, e in enumerate(exprs)]
-    policy = SymbolicTokenPolicy(exprs, design)
+    policy = SymbolicTokenPolicy(exprs, design, np.stack([info["Y"].min(0), info["Y"].max(0)]))
     lp = policy.log_probs(X)
     kl = float(np.mean(np.sum(np.exp(Y) * (Y - lp), axis=1)))
     t1 = time.process_time()
     sampled, _ = policy.sample(1000, model.config.max_length, np.random.default_rng(0))
     smiles = [finished_smiles(s) for s in sampled]
     ok = [s for s in smiles if is_valid(s)]
-    row = {"design": design, "fit_molecules": n, "fit_rows": info["rows"],
+    row = {"design": design, "fit_molecules": n, "sr_generations": config.sr_generations,
+           "sr_fit_iteration": sr_it, "fit_rows": info["rows"],
            "held_rows": len(X), "held_r2_median": float(np.median(r2)),
            "held_kl_nn_to_sym": kl, "fit_cpu_seconds": fit_cpu,
            "sample_cpu_seconds": time.process_time() - t1, "formula_only_n": len(smiles),

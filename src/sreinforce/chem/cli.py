@@ -109,7 +109,14 @@ def add_commands(sub) -> None:
     p.add_argument("--n-iterations", type=int, default=50)
     p.add_argument("--n-policy", type=int, default=15)
     p.add_argument("--n-policy-replay", type=int, default=10)
-    p.add_argument("--n-to-generate", type=int, default=1000)
+    p.add_argument("--n-to-generate", type=int, default=1000,
+                   help="monitoring molecules sampled after each iteration")
+    p.add_argument("--eval-n", type=int, default=None,
+                   help="molecules of the before/after evaluation (default 10000)")
+    p.add_argument("--formula-n", type=int, default=None,
+                   help="S-ReLeaSE: molecules sampled from the formulas alone (default 1000)")
+    p.add_argument("--fcd-n", type=int, default=None,
+                   help="valid molecules entering the FCD (default 2000)")
     p.add_argument("--gamma", type=float, default=0.97)
     p.add_argument("--lr", type=float, default=None, help="Adam learning rate")
     p.add_argument("--baseline", choices=("none", "mean"), default=None,
