@@ -141,6 +141,22 @@ def test_worker_and_inline_digests_agree():
     assert EXPECTED["s-reinforce-worker"] == EXPECTED["s-reinforce-inline"]
 
 
+def test_a_checkpoint_written_before_the_distiller_resumes_to_the_same_bytes(tmp_path):
+    """tests/data/checkpoint-0.1.0: the s-reinforce-inline run (with --checkpoint-every 12)
+    killed at episode 26 by main before issue 12, its checkpoint at 24 holding the formula
+    in the old form and fit 20 in flight. Resumed now, it ends as the uninterrupted run."""
+    import shutil
+
+    run_dir = tmp_path / "old"
+    shutil.copytree(Path(__file__).parent / "data" / "checkpoint-0.1.0", run_dir)
+    assert main(["train", "--resume", str(run_dir), "--quiet"]) == 0
+    found = {"metrics.csv": _digest((run_dir / "metrics.csv").read_bytes()),
+             "policy.json": _digest((run_dir / "policy.json").read_bytes()),
+             "sr_fits.csv": _digest((run_dir / "sr_fits.csv").read_bytes()),
+             "model.pt": _digest(_tensors(run_dir / "model.pt"))}
+    assert found == {k: EXPECTED["s-reinforce-inline"][k] for k in found}
+
+
 def test_chem_s_release_is_byte_identical(tmp_path):
     pytest.importorskip("rdkit")
     assert chem_digests(tmp_path) == EXPECTED["chem-s-release"]
