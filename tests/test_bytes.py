@@ -73,9 +73,9 @@ EXPECTED = {
         "sr_fits.csv": "3ce664d2b295c677",
     },
     "chem-s-release": {
-        "iterations.csv": "d5aeaf3d01d216d9",
-        "formulas.json": "f4ec4a65efcf5ac2",
-        "samples_after.csv": "6a8a79377d5b52c6",
+        "iterations.csv": "426f4b2e1da88b51",
+        "formulas.json": "27bd1ec35fedff6d",
+        "samples_after.csv": "d65ac55e9e16ef00",
     },
 }
 
@@ -123,8 +123,9 @@ def chem_digests(out: Path) -> dict[str, str]:
     from sreinforce.chem.train import ReleaseConfig, run
 
     config = ReleaseConfig(algo="s-release", n_iterations=3, n_policy=2, n_policy_replay=4,
-                           n_to_generate=16, sr_start=1, sr_every=1, is_start=2,
-                           sr_population=20, sr_generations=2, max_tries=3, sr_sync=True)
+                           n_to_generate=16, eval_n=16, formula_n=16, fcd_n=8, sr_start=1,
+                           sr_every=1, is_start=2, sr_population=20, sr_generations=2,
+                           max_tries=3, sr_sync=True)
     run(config, out / "chem", log=lambda _: None)
     formulas = _without_clock(json.loads((out / "chem" / "formulas.json").read_text()))
     return {"iterations.csv": _digest(_csv_without_clock(out / "chem" / "iterations.csv")),

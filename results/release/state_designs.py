@@ -16,11 +16,11 @@ import time
 import numpy as np
 import torch
 
-from sreinforce.algorithms.distill import fit_one, r2_score
 from sreinforce.chem import weights
 from sreinforce.chem.molecules import is_valid
 from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy
-from sreinforce.chem.train import ReleaseConfig, finished_smiles, nn_sample, sr_requests
+from sreinforce.chem.train import ReleaseConfig, finished_smiles, nn_sample, sr_data
+from sreinforce.distill import fit_one, r2_score, sr_seed
 from sreinforce.symbolic.expression import Expression
 
 torch.set_num_threads(1)
@@ -40,15 +40,15 @@ for case, sr_it in ((c, it) for c in cases for it in (5, 10, 15)):
     n = int(n)
     config = ReleaseConfig(state=design, seed=0, sr_generations=int(gens[0]) if gens else 50)
     t0 = time.process_time()
-    reqs, info = sr_requests(model, pool[:n], np.ones(n), config, iteration=sr_it)
-    fits = [fit_one(r) for r in reqs]
+    Xf, Yf, info = sr_data(model, pool[:n], np.ones(n), config)
+    fits = [fit_one({"params": config.sr_params(), "seed": sr_seed(0, sr_it, k), "X": Xf,
+                     "y": Yf[:, k], "warm": None}) for k in range(Yf.shape[1])]
     fit_cpu = time.process_time() - t0
     exprs = [Expression.from_json(f["expression"]) for f in fits]
-    _, held_info = sr_requests(model, held, np.ones(len(held)), config, iteration=sr_it)
-    X, Y = held_info["X"], held_info["Y"]
+    X, Y, _ = sr_data(model, held, np.ones(len(held)), config)
     r2 = [r2_score(Y[:, k], np.broadcast_to(np.asarray(e.evaluate(X), float), (len(X),)))
           for k, e in enumerate(exprs)]
-    policy = SymbolicTokenPolicy(exprs, design, np.stack([info["Y"].min(0), info["Y"].max(0)]))
+    policy = SymbolicTokenPolicy(exprs, design, np.stack([Yf.min(0), Yf.max(0)]))
     lp = policy.log_probs(X)
     kl = float(np.mean(np.sum(np.exp(Y) * (Y - lp), axis=1)))
     t1 = time.process_time()

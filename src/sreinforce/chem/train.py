@@ -14,6 +14,7 @@ import copy
 import dataclasses
 import math
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,8 +28,8 @@ from sreinforce.algorithms.losses import is_loss
 from sreinforce.chem.generator import StackGRU
 from sreinforce.chem.state import DESIGNS, feature_names
 from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy
-from sreinforce.chem.vocab import END_ID, decode, in_alphabet, pad_ids
-from sreinforce.distill import Fitter, r2_score, sr_seed
+from sreinforce.chem.vocab import END_ID, N_TOKENS, decode, in_alphabet, pad_ids
+from sreinforce.distill import Distiller, Fit, Schedule
 from sreinforce.errors import UserError
 from sreinforce.runio import CsvLog, write_json
 from sreinforce.symbolic.expression import Expression
@@ -311,25 +312,48 @@ def policy_step(model: StackGRU, opt: torch.optim.Optimizer, batch: dict[str, An
     return {"loss": float(loss.detach()), **stats}
 
 
-def sr_requests(model: StackGRU, seqs: list[np.ndarray], rewards: np.ndarray,
-                config: ReleaseConfig, iteration: int) -> tuple[list[dict], dict[str, Any]]:
-    """45 fit requests: states of the valid molecules -> log pi_theta(k | s_t), k = 0..44."""
+def sr_data(model: StackGRU, seqs: list[np.ndarray], rewards: np.ndarray,
+            config: ReleaseConfig) -> tuple[np.ndarray, np.ndarray, dict[str, Any]] | None:
+    """The fit's data: states X of the valid molecules' prefixes and Y = log pi_theta(k | s),
+    k = 0..44, under the current network; None when no molecule is valid."""
     from sreinforce.chem.state import prefix_states
 
     keep = [s for s, r in zip(seqs, rewards, strict=True) if r != 0]
     if not keep:
-        return [], {}
+        return None
     X = np.concatenate([prefix_states(finished_smiles(s), config.state) for s in keep])
     ids, mask = pad_ids(keep)
     with torch.no_grad():
         logits = F.log_softmax(model(torch.from_numpy(ids)), dim=-1).double().numpy()
     Y = logits[mask[:, 1:]]
-    params = config.sr_params()
     changed = float(np.mean(np.any(X[1:] != X[:-1], axis=1))) if len(X) > 1 else 0.0
-    reqs = [{"params": params, "seed": sr_seed(config.seed, iteration, k), "X": X,
-             "y": Y[:, k], "warm": None} for k in range(Y.shape[1])]
-    return reqs, {"rows": len(X), "state_changed_share": changed, "X": X, "Y": Y,
-                  "bounds": config.sr_bounds}
+    return X, Y, {"rows": len(X), "state_changed_share": changed}
+
+
+def distiller(config: ReleaseConfig) -> tuple[Distiller, deque]:
+    """The shared Distiller on S-ReLeaSE's iteration clock: fits after iterations
+    ``it >= sr_start`` with ``it % sr_every == 0``, each installed at ``it + sr_every``; the
+    IS window opens at ``is_start``. With ``sr_bounds`` each installed pi_sym is clipped to
+    the range of its fit's targets: fits install in the order they were made, so the
+    returned queue, where the caller appends each fit's (2, 45) range or None, carries the
+    ranges to the policy factory."""
+    bounds: deque[np.ndarray | None] = deque()
+
+    def policy(exprs: dict[str, Expression]) -> SymbolicTokenPolicy:
+        return SymbolicTokenPolicy(list(exprs.values()), config.state, bounds.popleft())
+
+    def fidelity(fit: Fit) -> dict[str, Any]:
+        lp = fit.policy.log_probs(fit.X)
+        kl = float(np.mean(np.sum(np.exp(fit.Y) * (fit.Y - lp), axis=1)))
+        b = fit.policy.bounds
+        return {"r2_median": float(np.median(fit.r2_train)), "kl_nn_to_sym": kl,
+                "bounds": None if b is None else b.tolist()}
+
+    return Distiller(Schedule(fit_start=config.sr_start, every=config.sr_every,
+                           sample_start=config.is_start),
+                  [f"token_{k}" for k in range(N_TOKENS)], lambda warm: config.sr_params(),
+                  config.seed, policy, sync=config.sr_sync, metrics=fidelity,
+                  clock="iteration", keep_history=True), bounds
 
 
 def step_lr(config: ReleaseConfig, it: int, j: int) -> float:
@@ -358,30 +382,22 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
         prior = copy.deepcopy(model).eval()
         prior.requires_grad_(False)
     s_release = config.algo == "s-release"
-    fitter = Fitter(sync=config.sr_sync) if s_release else None
-    fit_data: dict[int, dict[str, Any]] = {}
-    fits: list[dict[str, Any]] = []
-    sym_policy: SymbolicTokenPolicy | None = None
+    dist, fit_bounds = distiller(config) if s_release else (None, None)
     rows, start = [], time.time()
     policy_reward_fn = (RepeatLimited(reward_fn, config)
                         if config.repeat_limit or config.scaffold_bucket else reward_fn)
     csv = CsvLog(out / "iterations.csv", ITERATION_COLUMNS) if out else None
     try:
         for it in range(1, config.n_iterations + 1):
-            t0, sr_wait = time.time(), 0.0
-            # The formulas fitted at iteration it - sr_every are used at iteration it.
-            if s_release and fitter.has(it - config.sr_every):
-                w0 = time.time()
-                sym_policy, fit_info = _collect(fitter, it - config.sr_every, fit_data,
-                                                config.state)
-                fits.append(fit_info)
-                sr_wait = time.time() - w0
+            t0 = time.time()
+            if s_release:
+                dist.install_due(it)  # the formulas fitted at it - sr_every
             policy_rewards, capped, is_stats, kls, recent = [], 0, {}, [], []
             for j in range(1, config.n_policy + 1):
-                use_is = (s_release and j == 1 and it >= config.is_start
-                          and it % config.sr_every == 0 and sym_policy is not None)
+                use_is = (s_release and j == 1 and dist.schedule.in_formula_window(it)
+                          and dist.policy is not None)
                 if use_is:
-                    sampler = lambda n, p=sym_policy: p.sample(  # noqa: E731
+                    sampler = lambda n, p=dist.policy: p.sample(  # noqa: E731
                         n, model.config.max_length, np_rng)
                 else:
                     sampler = lambda n: nn_sample(model, n, gen)  # noqa: E731
@@ -399,17 +415,19 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
                 if use_is:
                     is_stats = {k: stats[k] for k in stats if k.startswith("is_")}
                     is_stats["is_valid"] = float(np.mean(batch["rewards"] != 0))
-                if (j == config.n_policy and s_release and it >= config.sr_start
-                        and it % config.sr_every == 0):
+                if j == config.n_policy and s_release and dist.schedule.fits_at(it):
                     seqs = [s for b in reversed(recent) for s in b["seqs"]][:config.sr_molecules]
                     rews = np.concatenate([b["rewards"] for b in reversed(recent)])
-                    reqs, info = sr_requests(model, seqs, rews[:len(seqs)], config, it)
-                    if reqs:
-                        fitter.submit(it, reqs)
-                        fit_data[it] = info
+                    data = sr_data(model, seqs, rews[:len(seqs)], config)
+                    if data is not None:
+                        X, Y, info = data
+                        fit_bounds.append(np.stack([Y.min(axis=0), Y.max(axis=0)])
+                                           if config.sr_bounds else None)
+                        dist.fit(it, X, Y, info)
             row = {"iteration": it, "policy_reward": float(np.mean(policy_rewards)),
                    "capped": capped, "is_steps": int(bool(is_stats)), **is_stats,
-                   "sr_wait_seconds": sr_wait, "kl_prior": float(np.mean(kls)) if kls else None}
+                   "sr_wait_seconds": dist.pop_wait_seconds() if s_release else 0.0,
+                   "kl_prior": float(np.mean(kls)) if kls else None}
             if monitor is not None:
                 row.update(monitor(model, it))
             row["seconds"] = time.time() - t0
@@ -423,40 +441,16 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
                    if "monitor_reward" in row else "")
                 + (f", capped {capped}" if capped else "")
                 + (f", IS ratio mean {is_stats['is_ratio_mean']:.3g}" if is_stats else ""))
-        if s_release:
-            for pending in sorted(fit_data):
-                sym_policy, fit_info = _collect(fitter, pending, fit_data, config.state)
-                fits.append(fit_info)
     finally:
-        if fitter:
-            fitter.close()
+        if dist:
+            dist.finish()  # every pending fit, in order: the last one is the final pi_sym
         if csv:
             csv.close()
-    return {"rows": rows, "fits": fits, "policy": sym_policy,
-            "formulas": None if sym_policy is None else sym_policy.formulas,
+    policy = dist.policy if dist else None
+    return {"rows": rows, "fits": dist.history if dist else [], "policy": policy,
+            "formulas": None if policy is None else policy.formulas,
             "seconds": time.time() - start,
             "repeat_penalised": getattr(policy_reward_fn, "penalised", 0)}
-
-
-def _collect(fitter: Fitter, it: int, fit_data: dict[int, dict[str, Any]], state: str
-             ) -> tuple[SymbolicTokenPolicy, dict[str, Any]]:
-    """pi_sym of fit ``it`` and its fidelity on the data it was fitted on."""
-    results = fitter.result(it)
-    info = fit_data.pop(it)
-    exprs = [Expression.from_json(r["expression"]) for r in results]
-    X, Y = info["X"], info["Y"]
-    r2 = [r2_score(Y[:, k], np.broadcast_to(np.asarray(e.evaluate(X), float), (len(X),)))
-          for k, e in enumerate(exprs)]
-    bounds = np.stack([Y.min(axis=0), Y.max(axis=0)]) if info["bounds"] else None
-    policy = SymbolicTokenPolicy(exprs, state, bounds)
-    lp = policy.log_probs(X)
-    kl = float(np.mean(np.sum(np.exp(Y) * (Y - lp), axis=1)))
-    return policy, {"iteration": it, "rows": info["rows"],
-                   "state_changed_share": info["state_changed_share"],
-                   "r2_median": float(np.median(r2)), "kl_nn_to_sym": kl,
-                   "fit_seconds": float(sum(r["seconds"] for r in results)),
-                   "formulas": [str(e) for e in exprs],
-                   "bounds": None if bounds is None else bounds.tolist()}
 
 
 def config_dict(config: ReleaseConfig) -> dict[str, Any]:
