@@ -1,0 +1,154 @@
+"""results/release/summary.json (issue 16's schema) and the tables of report.md from the runs in
+results/release/seeds/, plus the corpus reference row.
+
+    PYTHONPATH=src python results/release/collect.py
+"""
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from sreinforce.chem.evaluate import corpus_stats, describe
+from sreinforce.chem.metrics import benchmark
+from sreinforce.chem.report import plot_in_range
+from sreinforce.chem.vocab import load_corpus
+from sreinforce.runio import read_csv, read_json
+
+R = Path("results/release")
+SEEDS = R / "seeds"
+KEYS = ("validity", "unique_1k", "unique_10k", "novelty", "intdiv", "scaffold_share", "fcd",
+        "in_range_rdkit", "in_range_predictor", "sa_mean", "qed_mean", "heavy_atoms_mean")
+PCT = {"validity", "unique_1k", "unique_10k", "novelty", "in_range_rdkit", "in_range_predictor"}
+GOALS = (("in_range_rdkit", 0.90), ("validity", 0.95), ("unique_10k", 0.95), ("novelty", 0.80),
+         ("intdiv", 0.85))
+
+
+def runs() -> list[dict]:
+    wall = {}
+    if (SEEDS / "wall.txt").exists():
+        for line in (SEEDS / "wall.txt").read_text().split("\n"):
+            if line.strip():
+                name, sec = line.split()
+                wall[name] = int(sec)
+    out = []
+    for d in sorted(SEEDS.iterdir()):
+        if not (d / "summary.json").exists():
+            continue
+        s = read_json(d / "summary.json")
+        c = read_json(d / "config.json")["config"]
+        flags = d.name.split("-")[0]
+        run = {"algo": s["algo"], "seed": c["seed"], "flags": flags, "dir": str(d),
+               "seconds": s["finetune_seconds"], "total_seconds": s["total_seconds"],
+               "wall_seconds": wall.get(d.name), "before": s["before"], "after": s["after"],
+               "capped_total": s["capped_total"], "repeat_penalised": s["repeat_penalised"]}
+        if "formula_only" in s:
+            run["formula_only"] = s["formula_only"]
+            run["fits"] = s["fits"]
+        out.append(run)
+    return out
+
+
+def corpus_reference(n: int = 10000) -> dict:
+    """The corpus itself as a row: n molecules drawn without replacement (seed 0)."""
+    from sreinforce.chem import weights
+
+    corpus = load_corpus()
+    canon, _ = corpus_stats(tuple(corpus))
+    pick = np.random.default_rng(0).choice(len(corpus), size=min(n, len(corpus)), replace=False)
+    smiles = [corpus[i] for i in pick]
+    predictor, _ = weights.predictor("crippen")
+    m, _ = describe(smiles, predictor.predict, canon)
+    m.update(benchmark(smiles, canon, tuple(sorted(canon))))
+    return m
+
+
+def fmt(key: str, v) -> str:
+    if v is None:
+        return "-"
+    return f"{100 * v:.1f}" if key in PCT else f"{v:.3f}"
+
+
+def mean_std(values: list[float], key: str) -> str:
+    v = [x for x in values if x is not None]
+    if not v:
+        return "-"
+    scale = 100 if key in PCT else 1
+    digits = 1 if key in PCT else 3
+    return f"{scale * np.mean(v):.{digits}f} ± {scale * np.std(v):.{digits}f}"
+
+
+def tables(data: dict) -> list[str]:
+    rs, refs = data["runs"], data["references"]
+    groups = [(f, a) for f in ("recipe", "defaults") for a in ("release", "s-release")]
+    present = [(f, a) for f, a in groups if any(r["flags"] == f and r["algo"] == a for r in rs)]
+    lines = ["| metric (after; % where a share) | corpus | pretrained | "
+             + " | ".join(f"{a} {f} (n={sum(r['flags'] == f and r['algo'] == a for r in rs)})"
+                          for f, a in present) + " |",
+             "|---|---|---|" + "---|" * len(present)]
+    for key in KEYS:
+        row = [fmt(key, refs["corpus"].get(key)), fmt(key, refs["pretrained"].get(key))]
+        row += [mean_std([r["after"].get(key) for r in rs if r["flags"] == f and r["algo"] == a],
+                         key) for f, a in present]
+        lines.append(f"| {key} | " + " | ".join(row) + " |")
+    row = ["-", "-"] + [mean_std([r["seconds"] / 60 for r in rs if r["flags"] == f
+                                  and r["algo"] == a], "minutes") for f, a in present]
+    lines.append("| fine-tuning minutes | " + " | ".join(row) + " |")
+    row = ["-", "-"] + [mean_std([r["formula_only"]["validity"] for r in rs if r["flags"] == f
+                                  and r["algo"] == a and "formula_only" in r], "validity")
+                        if a == "s-release" else "-" for f, a in present]
+    lines.append("| formulas alone: validity | " + " | ".join(row) + " |")
+    lines += ["", "Paired per seed, S-ReLeaSE minus ReLeaSE (after fine-tuning):", "",
+              "| flags | seed | in range (RDKit) | validity | unique@10k | IntDiv | FCD |",
+              "|---|---|---|---|---|---|---|"]
+    for f in ("recipe", "defaults"):
+        diffs = []
+        for seed in sorted({r["seed"] for r in rs}):
+            pair = {r["algo"]: r["after"] for r in rs if r["flags"] == f and r["seed"] == seed}
+            if len(pair) < 2:
+                continue
+            d = {k: (None if pair["s-release"][k] is None or pair["release"][k] is None
+                     else pair["s-release"][k] - pair["release"][k])
+                 for k in ("in_range_rdkit", "validity", "unique_10k", "intdiv", "fcd")}
+            diffs.append(d)
+            lines.append(f"| {f} | {seed} | " + " | ".join(
+                "-" if d[k] is None else (f"{100 * d[k]:+.1f} pp" if k in PCT
+                                          else f"{d[k]:+.3f}") for k in d) + " |")
+        if diffs:
+            m = {k: np.mean([d[k] for d in diffs if d[k] is not None]) for k in diffs[0]}
+            lines.append(f"| {f} | mean | " + " | ".join(
+                f"{100 * m[k]:+.1f} pp" if k in PCT else f"{m[k]:+.3f}" for k in m) + " |")
+    lines += ["", "Goals with the recipe, on every seed (in range >= 90%, validity >= 95%, "
+              "unique@10k >= 95%, novelty >= 80%, IntDiv >= 0.85):", "",
+              "| run | " + " | ".join(k for k, _ in GOALS) + " | all |",
+              "|---|" + "---|" * (len(GOALS) + 1)]
+    for r in rs:
+        if r["flags"] != "recipe":
+            continue
+        met = [r["after"][k] >= v for k, v in GOALS]
+        lines.append(f"| {r['algo']} seed {r['seed']} | " + " | ".join(
+            f"{fmt(k, r['after'][k])} {'yes' if ok else 'NO'}"
+            for (k, _), ok in zip(GOALS, met, strict=True))
+            + f" | {'yes' if all(met) else 'no'} |")
+    return lines
+
+
+def main() -> None:
+    rs = runs()
+    if not rs:
+        sys.exit("no finished runs under results/release/seeds")
+    pretrained = next(r["before"] for r in sorted(rs, key=lambda r: (r["seed"], r["algo"])))
+    data = {"runs": rs, "references": {"pretrained": pretrained, "corpus": corpus_reference()}}
+    (R / "summary.json").write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    for f in ("recipe", "defaults"):
+        curves = {f"{r['algo']} seed {r['seed']}": read_csv(Path(r["dir"]) / "iterations.csv")
+                  for r in rs if r["flags"] == f}
+        if curves:
+            plot_in_range(R / f"in_range_{f}.png", curves)
+    (R / "tables.md").write_text("\n".join(tables(data)) + "\n")
+    print((R / "tables.md").read_text())
+
+
+if __name__ == "__main__":
+    main()
