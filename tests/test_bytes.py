@@ -120,7 +120,8 @@ def run_digests(out: Path, name: str) -> dict[str, str]:
 
 def chem_digests(out: Path) -> dict[str, str]:
     """S-ReLeaSE on the shipped weights, tiny: iteration rows and formulas."""
-    from sreinforce.chem.train import ReleaseConfig, run
+    from sreinforce.chem.config import ReleaseConfig
+    from sreinforce.chem.run import run
 
     config = ReleaseConfig(algo="s-release", n_iterations=3, n_policy=2, n_policy_replay=4,
                            n_to_generate=16, eval_n=16, formula_n=16, fcd_n=8, sr_start=1,

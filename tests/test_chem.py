@@ -8,13 +8,14 @@ import torch
 
 pytest.importorskip("rdkit")
 
+from sreinforce.chem.config import ReleaseConfig  # noqa: E402
 from sreinforce.chem.evaluate import describe  # noqa: E402
 from sreinforce.chem.generator import GeneratorConfig, StackGRU, stack_update  # noqa: E402
 from sreinforce.chem.molecules import FP_BITS, fingerprint_of, parse  # noqa: E402
 from sreinforce.chem.predictor import LogPPredictor, PredictorConfig  # noqa: E402
 from sreinforce.chem.pretrain import pretrain_predictor  # noqa: E402
+from sreinforce.chem.reward import logp_reward  # noqa: E402
 from sreinforce.chem.state import prefix_states  # noqa: E402
-from sreinforce.chem.train import ReleaseConfig, logp_reward  # noqa: E402
 from sreinforce.chem.vocab import (  # noqa: E402
     N_TOKENS,
     TOKENS,

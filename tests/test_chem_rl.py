@@ -6,10 +6,10 @@ import torch
 
 pytest.importorskip("rdkit")
 
+from sreinforce.chem.config import ReleaseConfig  # noqa: E402
 from sreinforce.chem.generator import GeneratorConfig, StackGRU  # noqa: E402
 from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy  # noqa: E402
 from sreinforce.chem.train import (  # noqa: E402
-    ReleaseConfig,
     discounted_weights,
     finetune,
     replay_batch,
@@ -114,7 +114,7 @@ def test_missing_rdkit_gives_install_hint(monkeypatch, capsys, tmp_path):
 
 
 def test_train_end_to_end_with_shipped_weights(tmp_path):
-    from sreinforce.chem.train import run
+    from sreinforce.chem.run import run
     from sreinforce.runio import read_json
 
     config = ReleaseConfig(algo="s-release", n_iterations=2, n_policy=2, n_policy_replay=4,
@@ -171,7 +171,7 @@ def test_kl_penalty_is_zero_at_the_prior_and_pulls_back_to_it():
 def test_repeat_limit_pays_the_in_range_reward_a_limited_number_of_times():
     """Memory: RDKit-canonical duplicates share one count; out-of-range and invalid untouched."""
     from sreinforce.chem.molecules import crippen_logp
-    from sreinforce.chem.train import RepeatLimited, logp_reward
+    from sreinforce.chem.reward import RepeatLimited, logp_reward
 
     config = ReleaseConfig(repeat_limit=2)
     predict = lambda smiles: np.array([crippen_logp(s) for s in smiles])  # noqa: E731
@@ -211,7 +211,7 @@ def test_anneal_lr_steps_down_linearly_over_the_policy_steps():
 def test_scaffold_bucket_pays_the_in_range_reward_while_the_bucket_is_not_full():
     """Diversity filter: benzene-scaffold molecules share a bucket of 2 paid samples."""
     from sreinforce.chem.molecules import crippen_logp
-    from sreinforce.chem.train import RepeatLimited, logp_reward
+    from sreinforce.chem.reward import RepeatLimited, logp_reward
 
     config = ReleaseConfig(scaffold_bucket=2)
     predict = lambda smiles: np.array([crippen_logp(s) for s in smiles])  # noqa: E731

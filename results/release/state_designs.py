@@ -17,9 +17,10 @@ import numpy as np
 import torch
 
 from sreinforce.chem import weights
+from sreinforce.chem.config import ReleaseConfig
 from sreinforce.chem.molecules import is_valid
 from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy
-from sreinforce.chem.train import ReleaseConfig, finished_smiles, nn_sample, sr_data
+from sreinforce.chem.train import finished_smiles, nn_sample, sr_data
 from sreinforce.distill import fit_one, r2_score, sr_seed
 from sreinforce.symbolic.expression import Expression
 

@@ -1,8 +1,10 @@
 #!/bin/sh
 # Issue 16: 3 seeds x {release, s-release} x {defaults, recipe}, shipped weights, from the
-# repository root. Two runs at a time (nice 10, one torch thread each); monitoring with 200
-# molecules per iteration (it does not touch the training's random stream), 10,000 molecules
-# per before/after evaluation.
+# repository root, code of commit 39ea43f (copied aside, so later commits did not reach the
+# runs). Monitoring with 200 molecules per iteration (its random stream is not the
+# training's), 10,000 molecules per before/after evaluation; nice 10, one torch thread each,
+# on the 2 shared cores. As run: the recipe pair of seed 0 first, the recipe runs of seeds 1
+# and 2 started ~10 min later beside it, the 6 defaults runs when the seed-0 pair ended.
 R=results/release/seeds
 T="--baseline mean --max-tries 1 --gamma 1 --kl-coef 0.6 --repeat-limit 2 --lr 2e-3 --anneal-lr"
 M="--n-to-generate 200"
@@ -12,13 +14,16 @@ one() {  # name algo seed flags...
   nice -n 10 sreinforce chem train --algo $algo --seed $seed $M "$@" --out $R/$name > $R/$name.log 2>&1
   echo "$name $(( $(date +%s) - start ))" >> $R/wall.txt
 }
-for seed in 0 1 2; do
-  one recipe-release-$seed release $seed $T &
-  one recipe-s-release-$seed s-release $seed $T &
-  wait
-done
-for seed in 0 1 2; do
-  one defaults-release-$seed release $seed &
-  one defaults-s-release-$seed s-release $seed &
-  wait
-done
+wave() {  # recipe|defaults seeds...
+  kind=$1; shift
+  for seed in "$@"; do
+    if [ $kind = recipe ]; then F=$T; else F=; fi
+    one $kind-release-$seed release $seed $F &
+    one $kind-s-release-$seed s-release $seed $F &
+  done
+}
+case "$1" in
+  recipe) shift; wave recipe "$@"; wait ;;
+  defaults) shift; wave defaults "$@"; wait ;;
+  *) wave recipe 0 1 2; wait; wave defaults 0 1 2; wait ;;
+esac

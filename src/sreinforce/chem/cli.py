@@ -59,7 +59,8 @@ def cmd_pretrain(args: argparse.Namespace) -> int:
 
 def cmd_train(args: argparse.Namespace) -> int:
     _threads()
-    from sreinforce.chem.train import ReleaseConfig, run
+    from sreinforce.chem.config import ReleaseConfig
+    from sreinforce.chem.run import run
 
     config = ReleaseConfig(**{k: v for k, v in vars(args).items()
                               if k in ReleaseConfig.__dataclass_fields__ and v is not None})

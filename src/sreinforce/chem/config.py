@@ -1,0 +1,151 @@
+"""`ReleaseConfig`: every hyperparameter of a ReLeaSE / S-ReLeaSE fine-tuning (docs/chem.md)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from sreinforce.chem.state import DESIGNS, feature_names
+from sreinforce.config import regressor_params
+from sreinforce.errors import UserError
+
+
+@dataclass
+class ReleaseConfig:
+    """Hyperparameters; names follow ReLeaSE's code (n_policy ...) and the paper (SR settings)."""
+
+    algo: str = "release"
+    """'release' (policy gradient) or 's-release' (plus 45 SRs, IS steps from the formulas)."""
+    predictor: str = "crippen"
+    """Shipped predictor giving the reward: 'crippen' or 'experimental' labels."""
+    n_iterations: int = 50
+    """Outer iterations (ReLeaSE n_iterations)."""
+    n_policy: int = 15
+    """Policy-gradient steps per iteration (ReLeaSE n_policy); 50 x 15 = 750 episodes."""
+    n_policy_replay: int = 10
+    """Molecules per policy-gradient step (ReLeaSE n_policy_replay / n_batch)."""
+    n_to_generate: int = 1000
+    """Molecules sampled after each iteration for monitoring."""
+    eval_n: int = 10000
+    """Molecules sampled from the pretrained and the fine-tuned generator for the before/after
+    metrics (MOSES's 10,000; `metrics.benchmark`)."""
+    formula_n: int = 1000
+    """S-ReLeaSE: molecules sampled from the final formulas alone for their metrics."""
+    fcd_n: int = 2000
+    """Valid molecules of each evaluation that enter the FCD (ChemNet is slow on a CPU)."""
+    gamma: float = 0.97
+    """Discount: token t of a molecule with reward R gets weight R * gamma^t (ReLeaSE's code)."""
+    baseline: str = "none"
+    """'none' (ReLeaSE's code) or 'mean': R - mean R of the step's batch (variance reduction)."""
+    kl_coef: float = 0.0
+    """Weight of a penalty beta * (1/B) sum_b sum_t KL(pi_theta(.|prefix) || pi_prior(.|prefix))
+    over the step's sampled prefixes, pi_prior = the pretrained generator, frozen (not in
+    ReLeaSE or the paper; 0 = off). It keeps the fine-tuned generator's size and diversity
+    near the prior's while the reward moves it."""
+    repeat_limit: int = 0
+    """Memory of the fine-tuning (not in ReLeaSE or the paper; 0 = off): a molecule (canonical
+    SMILES) earns reward_in for its first ``repeat_limit`` in-range samples in policy steps;
+    later samples of it earn reward_out, so the update stops piling probability onto a few
+    molecules (Blaschke et al. 2020's memory-assisted RL, with buckets of identical molecules).
+    Monitoring and the final evaluation use the plain reward."""
+    scaffold_bucket: int = 0
+    """REINVENT-style diversity filter (not in ReLeaSE or the paper; 0 = off): an in-range
+    molecule earns reward_in only while its Bemis-Murcko scaffold's bucket holds fewer than
+    ``scaffold_bucket`` paid samples, reward_out after (Blaschke et al. 2020; REINVENT 4's
+    IdenticalMurckoScaffold filter). Monitoring and the final evaluation use the plain reward."""
+    anneal_lr: bool = False
+    """Decay the learning rate linearly from lr to 0 over the n_iterations x n_policy steps,
+    lr_k = lr (1 - (k-1)/K) at step k (not in ReLeaSE or the paper; as the control tasks'
+    ``anneal_lr``)."""
+    lr: float = 3e-5
+    """Adam learning rate of the fine-tuning (ReLeaSE: Adadelta 0.001)."""
+    grad_clip: float = 3.0
+    """Gradient-norm clip of each step (ReLeaSE's grad_clipping option)."""
+    reward_in: float = 11.0
+    """Reward when the predicted logP is in (logp_low, logp_high)."""
+    reward_out: float = 1.0
+    """Reward of a valid molecule outside the range."""
+    reward_invalid: float = 0.0
+    """Reward of an invalid SMILES."""
+    logp_low: float = 1.0
+    logp_high: float = 4.0
+    max_tries: int = 20
+    """Resampling cap: a replay slot whose molecule still has reward 0 after this many
+    samples is kept with reward 0 and counted in ``capped`` (ReLeaSE loops forever)."""
+    sr_backend: str = "operon"
+    """Symbolic regression engine (the paper's pyoperon)."""
+    sr_polish: bool = False
+    """Refit the constants of the final Pareto front by least squares (off, as the paper)."""
+    sr_population: int = 500
+    sr_generations: int = 50
+    """GP generations per fit (not in the paper; chosen from a measured fit, docs/chem.md)."""
+    sr_tournament: int = 20
+    sr_p_crossover: float = 0.7
+    sr_p_subtree: float = 0.1
+    sr_p_hoist: float = 0.05
+    sr_p_point: float = 0.1
+    sr_parsimony: float = 0.005
+    sr_functions: tuple = ("add", "sub", "mul", "div", "cos")
+    sr_max_length: int = 30
+    sr_start: int = 5
+    """First iteration whose end fits the SRs."""
+    sr_every: int = 5
+    """Fit and IS period in iterations."""
+    is_start: int = 11
+    """IS on the first policy step of iterations >= is_start with it % sr_every == 0 (15, 20..)."""
+    is_clip: float = 10.0
+    """Clip of the per-token IS ratios pi_theta / pi_sym (0 = none)."""
+    sr_sync: bool = False
+    """Fit in line instead of in the background worker."""
+    state: str = "grammar"
+    """State of a partial SMILES the formulas see (`state.DESIGNS`): 'grammar' (ring labels
+    open, branch depth, valence left, last token..., docs/chem.md), 'fingerprint' (Morgan bits
+    of the longest parsable prefix) or 'grammar+fingerprint'."""
+    sr_bounds: bool = True
+    """Clip each formula to the range of the log pi_theta it was fitted on
+    (`SymbolicTokenPolicy`); not in the paper."""
+    sr_molecules: int = 10
+    """Molecules of each fit: those of the iteration's last ``ceil(sr_molecules /
+    n_policy_replay)`` policy steps, the newest first (10 = the last step only)."""
+    seed: int = 0
+    extra: dict = field(default_factory=dict)
+    """Free-form notes stored with the config."""
+
+    def validate(self) -> ReleaseConfig:
+        if self.algo not in ("release", "s-release"):
+            raise UserError(f"algo must be release or s-release, got '{self.algo}'")
+        if self.predictor not in ("crippen", "experimental"):
+            raise UserError(f"predictor must be crippen or experimental, got '{self.predictor}'")
+        for name in ("repeat_limit", "scaffold_bucket"):
+            if getattr(self, name) < 0:
+                raise UserError(f"{name} must be >= 0 (0 = off), got {getattr(self, name)}")
+        for name in ("n_iterations", "n_policy", "n_policy_replay", "n_to_generate", "eval_n",
+                     "formula_n", "fcd_n",
+                     "max_tries", "sr_every", "sr_start", "sr_molecules"):
+            if getattr(self, name) < 1:
+                raise UserError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.state not in DESIGNS:
+            raise UserError(f"state must be one of {', '.join(DESIGNS)}, got '{self.state}'")
+        if self.baseline not in ("none", "mean"):
+            raise UserError(f"baseline must be none or mean, got '{self.baseline}'")
+        if not 0 < self.gamma <= 1:
+            raise UserError(f"gamma must be in (0, 1], got {self.gamma}")
+        if not (self.kl_coef >= 0 and math.isfinite(self.kl_coef)):
+            raise UserError(f"kl_coef must be >= 0, got {self.kl_coef}")
+        if not (self.lr > 0 and math.isfinite(self.lr)):
+            raise UserError(f"lr must be > 0, got {self.lr}")
+        return self
+
+    def sr_params(self) -> dict[str, Any]:
+        """SymbolicRegressor settings of one fit: the control tasks' `config.regressor_params`
+        (one mapping of the paper's names for every learner) plus the state's feature names."""
+        return {**regressor_params(self, warm=False),
+                "variable_names": feature_names(self.state)}
+
+
+def config_dict(config: ReleaseConfig) -> dict[str, Any]:
+    d = dataclasses.asdict(config)
+    d["sr_functions"] = list(d["sr_functions"])
+    return d

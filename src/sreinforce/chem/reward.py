@@ -1,0 +1,65 @@
+"""ReLeaSE's logP reward and the fine-tuning's memories (repeat limit, scaffold buckets)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from sreinforce.chem.config import ReleaseConfig
+from sreinforce.chem.vocab import in_alphabet
+
+RewardFn = Callable[[list[str]], np.ndarray]
+
+
+def logp_reward(predict: Callable[[list[str]], np.ndarray], config: ReleaseConfig) -> RewardFn:
+    """ReLeaSE's reward: reward_in if low < predicted logP < high, else reward_out; invalid: 0."""
+    from sreinforce.chem.molecules import is_valid
+
+    def reward(smiles: list[str]) -> np.ndarray:
+        r = np.full(len(smiles), config.reward_invalid)
+        valid = [i for i, s in enumerate(smiles) if in_alphabet(s) and is_valid(s)]
+        if valid:
+            logp = predict([smiles[i] for i in valid])
+            inside = (logp > config.logp_low) & (logp < config.logp_high)
+            r[valid] = np.where(inside, config.reward_in, config.reward_out)
+        return r
+    return reward
+
+
+class RepeatLimited:
+    """``reward_fn`` with memories: the in-range reward of a molecule is paid while its
+    bucket holds fewer samples than the bucket's limit; later samples earn reward_out.
+
+    Buckets, counted in call order over the in-range samples: identical molecules (RDKit
+    canonical SMILES, or the string itself when RDKit cannot parse it; limit ``repeat_limit``)
+    and, REINVENT's diversity filter, identical Bemis-Murcko scaffolds (limit
+    ``scaffold_bucket``; acyclic molecules share the empty scaffold). A limit of 0 is off.
+    ``penalised`` counts the samples paid reward_out by either memory."""
+
+    def __init__(self, reward_fn: RewardFn, config: ReleaseConfig) -> None:
+        self.reward_fn, self.config = reward_fn, config
+        self.counts: dict[str, int] = {}
+        self.scaffolds: dict[str, int] = {}
+        self.penalised = 0
+
+    def __call__(self, smiles: list[str]) -> np.ndarray:
+        from sreinforce.chem.metrics import scaffold
+        from sreinforce.chem.molecules import canonical
+
+        c = self.config
+        r = np.array(self.reward_fn(smiles), dtype=float)
+        for i in np.flatnonzero(r == c.reward_in):
+            key = canonical(smiles[i]) or smiles[i]
+            paid = True
+            if c.repeat_limit:
+                self.counts[key] = self.counts.get(key, 0) + 1
+                paid = self.counts[key] <= c.repeat_limit
+            if c.scaffold_bucket and paid:
+                bucket = scaffold(key)
+                self.scaffolds[bucket] = self.scaffolds.get(bucket, 0) + 1
+                paid = self.scaffolds[bucket] <= c.scaffold_bucket
+            if not paid:
+                r[i] = c.reward_out
+                self.penalised += 1
+        return r
