@@ -73,9 +73,9 @@ EXPECTED = {
         "sr_fits.csv": "3ce664d2b295c677",
     },
     "chem-s-release": {
-        "iterations.csv": "d5aeaf3d01d216d9",
-        "formulas.json": "f4ec4a65efcf5ac2",
-        "samples_after.csv": "6a8a79377d5b52c6",
+        "iterations.csv": "426f4b2e1da88b51",
+        "formulas.json": "27bd1ec35fedff6d",
+        "samples_after.csv": "d65ac55e9e16ef00",
     },
 }
 
@@ -120,11 +120,13 @@ def run_digests(out: Path, name: str) -> dict[str, str]:
 
 def chem_digests(out: Path) -> dict[str, str]:
     """S-ReLeaSE on the shipped weights, tiny: iteration rows and formulas."""
-    from sreinforce.chem.train import ReleaseConfig, run
+    from sreinforce.chem.config import ReleaseConfig
+    from sreinforce.chem.run import run
 
     config = ReleaseConfig(algo="s-release", n_iterations=3, n_policy=2, n_policy_replay=4,
-                           n_to_generate=16, sr_start=1, sr_every=1, is_start=2,
-                           sr_population=20, sr_generations=2, max_tries=3, sr_sync=True)
+                           n_to_generate=16, eval_n=16, formula_n=16, fcd_n=8, sr_start=1,
+                           sr_every=1, is_start=2, sr_population=20, sr_generations=2,
+                           max_tries=3, sr_sync=True)
     run(config, out / "chem", log=lambda _: None)
     formulas = _without_clock(json.loads((out / "chem" / "formulas.json").read_text()))
     return {"iterations.csv": _digest(_csv_without_clock(out / "chem" / "iterations.csv")),
@@ -139,6 +141,22 @@ def test_control_runs_are_byte_identical(name, tmp_path):
 
 def test_worker_and_inline_digests_agree():
     assert EXPECTED["s-reinforce-worker"] == EXPECTED["s-reinforce-inline"]
+
+
+def test_a_checkpoint_written_before_the_distiller_resumes_to_the_same_bytes(tmp_path):
+    """tests/data/checkpoint-0.1.0: the s-reinforce-inline run (with --checkpoint-every 12)
+    killed at episode 26 by main before issue 12, its checkpoint at 24 holding the formula
+    in the old form and fit 20 in flight. Resumed now, it ends as the uninterrupted run."""
+    import shutil
+
+    run_dir = tmp_path / "old"
+    shutil.copytree(Path(__file__).parent / "data" / "checkpoint-0.1.0", run_dir)
+    assert main(["train", "--resume", str(run_dir), "--quiet"]) == 0
+    found = {"metrics.csv": _digest((run_dir / "metrics.csv").read_bytes()),
+             "policy.json": _digest((run_dir / "policy.json").read_bytes()),
+             "sr_fits.csv": _digest((run_dir / "sr_fits.csv").read_bytes()),
+             "model.pt": _digest(_tensors(run_dir / "model.pt"))}
+    assert found == {k: EXPECTED["s-reinforce-inline"][k] for k in found}
 
 
 def test_chem_s_release_is_byte_identical(tmp_path):

@@ -4,7 +4,7 @@ the user set that fits no formula is refused before anything is written."""
 import pytest
 
 from sreinforce.chem.cli import scaled_schedule
-from sreinforce.chem.train import ReleaseConfig, first_fit_iteration
+from sreinforce.chem.config import ReleaseConfig, first_fit_iteration
 from sreinforce.cli import main
 
 

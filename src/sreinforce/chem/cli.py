@@ -66,7 +66,7 @@ def scaled_schedule(config, given: set[str]):
     """S-ReLeaSE's schedule (5, every 5, IS from 11, of 50 iterations) kept as fractions of a
     shorter ``n_iterations`` when the user set none of it; returns (config, note or None).
     sr_every shrinks only if no fit would fall inside the run."""
-    from sreinforce.chem.train import ReleaseConfig, first_fit_iteration
+    from sreinforce.chem.config import ReleaseConfig, first_fit_iteration
 
     base = ReleaseConfig()
     n = config.n_iterations
@@ -87,7 +87,8 @@ def scaled_schedule(config, given: set[str]):
 
 def cmd_train(args: argparse.Namespace) -> int:
     _threads()
-    from sreinforce.chem.train import ReleaseConfig, run
+    from sreinforce.chem.config import ReleaseConfig
+    from sreinforce.chem.run import run
 
     given = {k: v for k, v in vars(args).items()
              if k in ReleaseConfig.__dataclass_fields__ and v is not None}
@@ -142,7 +143,14 @@ def add_commands(sub) -> None:
     p.add_argument("--n-iterations", type=int, default=50)
     p.add_argument("--n-policy", type=int, default=15)
     p.add_argument("--n-policy-replay", type=int, default=10)
-    p.add_argument("--n-to-generate", type=int, default=1000)
+    p.add_argument("--n-to-generate", type=int, default=1000,
+                   help="monitoring molecules sampled after each iteration")
+    p.add_argument("--eval-n", type=int, default=None,
+                   help="molecules of the before/after evaluation (default 10000)")
+    p.add_argument("--formula-n", type=int, default=None,
+                   help="S-ReLeaSE: molecules sampled from the formulas alone (default 1000)")
+    p.add_argument("--fcd-n", type=int, default=None,
+                   help="valid molecules entering the FCD (default 2000)")
     p.add_argument("--gamma", type=float, default=0.97)
     p.add_argument("--lr", type=float, default=None, help="Adam learning rate")
     p.add_argument("--baseline", choices=("none", "mean"), default=None,
@@ -160,6 +168,15 @@ def add_commands(sub) -> None:
                    help="a molecule earns the in-range reward for its first N samples only, "
                         "later ones earn the out-of-range reward (memory-assisted RL; "
                         "default 0 = off)")
+    p.add_argument("--scaffold-bucket", type=int, default=None,
+                   help="diversity filter (REINVENT): an in-range molecule earns the in-range "
+                        "reward while its Bemis-Murcko scaffold has fewer than N paid samples "
+                        "(default 0 = off)")
+    p.add_argument("--state", choices=("grammar", "fingerprint", "grammar+fingerprint"),
+                   default=None, help="S-ReLeaSE: the state the formulas see (default grammar)")
+    p.add_argument("--sr-molecules", type=int, default=None,
+                   help="S-ReLeaSE: molecules per fit, from the iteration's last policy steps "
+                        "(default 10 = the last step)")
     p.add_argument("--anneal-lr", action="store_true", default=None,
                    help="decay the learning rate linearly to 0 over the fine-tuning steps")
     p.add_argument("--sr-generations", type=int, default=None,

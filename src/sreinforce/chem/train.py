@@ -11,11 +11,10 @@ with ``it % sr_every == 0`` from the latest formulas, with the IS loss.
 from __future__ import annotations
 
 import copy
-import dataclasses
 import math
 import time
+from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -24,188 +23,19 @@ import torch
 import torch.nn.functional as F
 
 from sreinforce.algorithms.losses import is_loss
+from sreinforce.chem.config import ReleaseConfig
 from sreinforce.chem.generator import StackGRU
+from sreinforce.chem.reward import RepeatLimited, RewardFn
 from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy
-from sreinforce.chem.vocab import END_ID, decode, in_alphabet, pad_ids
-from sreinforce.config import MAX_SEED
-from sreinforce.distill import Fitter, r2_score, sr_seed
-from sreinforce.errors import UserError
-from sreinforce.runio import CsvLog, write_json
+from sreinforce.chem.vocab import END_ID, N_TOKENS, decode, pad_ids
+from sreinforce.distill import Distiller, Fit, Schedule
+from sreinforce.runio import CsvLog
 from sreinforce.symbolic.expression import Expression
 
-RewardFn = Callable[[list[str]], np.ndarray]
 ITERATION_COLUMNS = ("iteration", "policy_reward", "monitor_reward", "monitor_valid",
                      "monitor_in_range", "monitor_unique", "monitor_logp_mean", "capped",
                      "is_steps", "is_ratio_mean", "is_ratio_max", "is_ess", "is_clip_frac",
                      "is_valid", "seconds", "sr_wait_seconds", "kl_prior")
-
-
-@dataclass
-class ReleaseConfig:
-    """Hyperparameters; names follow ReLeaSE's code (n_policy ...) and the paper (SR settings)."""
-
-    algo: str = "release"
-    """'release' (policy gradient) or 's-release' (plus 45 SRs, IS steps from the formulas)."""
-    predictor: str = "crippen"
-    """Shipped predictor giving the reward: 'crippen' or 'experimental' labels."""
-    n_iterations: int = 50
-    """Outer iterations (ReLeaSE n_iterations)."""
-    n_policy: int = 15
-    """Policy-gradient steps per iteration (ReLeaSE n_policy); 50 x 15 = 750 episodes."""
-    n_policy_replay: int = 10
-    """Molecules per policy-gradient step (ReLeaSE n_policy_replay / n_batch)."""
-    n_to_generate: int = 1000
-    """Molecules sampled after each iteration for monitoring."""
-    gamma: float = 0.97
-    """Discount: token t of a molecule with reward R gets weight R * gamma^t (ReLeaSE's code)."""
-    baseline: str = "none"
-    """'none' (ReLeaSE's code) or 'mean': R - mean R of the step's batch (variance reduction)."""
-    kl_coef: float = 0.0
-    """Weight of a penalty beta * (1/B) sum_b sum_t KL(pi_theta(.|prefix) || pi_prior(.|prefix))
-    over the step's sampled prefixes, pi_prior = the pretrained generator, frozen (not in
-    ReLeaSE or the paper; 0 = off). It keeps the fine-tuned generator's size and diversity
-    near the prior's while the reward moves it."""
-    repeat_limit: int = 0
-    """Memory of the fine-tuning (not in ReLeaSE or the paper; 0 = off): a molecule (canonical
-    SMILES) earns reward_in for its first ``repeat_limit`` in-range samples in policy steps;
-    later samples of it earn reward_out, so the update stops piling probability onto a few
-    molecules (Blaschke et al. 2020's memory-assisted RL, with buckets of identical molecules).
-    Monitoring and the final evaluation use the plain reward."""
-    anneal_lr: bool = False
-    """Decay the learning rate linearly from lr to 0 over the n_iterations x n_policy steps,
-    lr_k = lr (1 - (k-1)/K) at step k (not in ReLeaSE or the paper; as the control tasks'
-    ``anneal_lr``)."""
-    lr: float = 3e-5
-    """Adam learning rate of the fine-tuning (ReLeaSE: Adadelta 0.001)."""
-    grad_clip: float = 3.0
-    """Gradient-norm clip of each step (ReLeaSE's grad_clipping option)."""
-    reward_in: float = 11.0
-    """Reward when the predicted logP is in (logp_low, logp_high)."""
-    reward_out: float = 1.0
-    """Reward of a valid molecule outside the range."""
-    reward_invalid: float = 0.0
-    """Reward of an invalid SMILES."""
-    logp_low: float = 1.0
-    logp_high: float = 4.0
-    max_tries: int = 20
-    """Resampling cap: a replay slot whose molecule still has reward 0 after this many
-    samples is kept with reward 0 and counted in ``capped`` (ReLeaSE loops forever)."""
-    sr_population: int = 500
-    sr_generations: int = 50
-    """GP generations per fit (not in the paper; chosen from a measured fit, docs/chem.md)."""
-    sr_tournament: int = 20
-    sr_p_crossover: float = 0.7
-    sr_p_subtree: float = 0.1
-    sr_p_hoist: float = 0.05
-    sr_p_point: float = 0.1
-    sr_parsimony: float = 0.005
-    sr_functions: tuple = ("add", "sub", "mul", "div", "cos")
-    sr_max_length: int = 30
-    sr_start: int = 5
-    """First iteration whose end fits the SRs."""
-    sr_every: int = 5
-    """Fit and IS period in iterations."""
-    is_start: int = 11
-    """IS on the first policy step of iterations >= is_start with it % sr_every == 0 (15, 20..)."""
-    is_clip: float = 10.0
-    """Clip of the per-token IS ratios pi_theta / pi_sym (0 = none)."""
-    sr_sync: bool = False
-    """Fit in line instead of in the background worker."""
-    seed: int = 0
-    extra: dict = field(default_factory=dict)
-    """Free-form notes stored with the config."""
-
-    def validate(self) -> ReleaseConfig:
-        for f in dataclasses.fields(self):
-            value = getattr(self, f.name)
-            if isinstance(f.default, float) and not (
-                    isinstance(value, (int, float)) and not isinstance(value, bool)
-                    and math.isfinite(value)):
-                raise UserError(f"{f.name} must be a finite number, got {value!r:.80}")
-            if isinstance(f.default, int) and not isinstance(f.default, bool) and (
-                    not isinstance(value, int) or isinstance(value, bool)):
-                raise UserError(f"{f.name} must be an integer, got {value!r:.80}")
-        if not 0 <= self.seed <= MAX_SEED:
-            raise UserError(f"seed must be in 0..{MAX_SEED}, got {self.seed}")
-        if self.algo not in ("release", "s-release"):
-            raise UserError(f"algo must be release or s-release, got '{self.algo}'")
-        if self.predictor not in ("crippen", "experimental"):
-            raise UserError(f"predictor must be crippen or experimental, got '{self.predictor}'")
-        if self.repeat_limit < 0:
-            raise UserError(f"repeat_limit must be >= 0 (0 = off), got {self.repeat_limit}")
-        for name in ("n_iterations", "n_policy", "n_policy_replay", "n_to_generate",
-                     "max_tries", "sr_every", "sr_start"):
-            if getattr(self, name) < 1:
-                raise UserError(f"{name} must be >= 1, got {getattr(self, name)}")
-        if self.baseline not in ("none", "mean"):
-            raise UserError(f"baseline must be none or mean, got '{self.baseline}'")
-        if not 0 < self.gamma <= 1:
-            raise UserError(f"gamma must be in (0, 1], got {self.gamma}")
-        if not (self.kl_coef >= 0 and math.isfinite(self.kl_coef)):
-            raise UserError(f"kl_coef must be >= 0, got {self.kl_coef}")
-        if not (self.lr > 0 and math.isfinite(self.lr)):
-            raise UserError(f"lr must be > 0, got {self.lr}")
-        if self.algo == "s-release" and first_fit_iteration(self) is None:
-            raise UserError(
-                f"no formula would be fitted: the first SR fit (--sr-start {self.sr_start}, "
-                f"every --sr-every {self.sr_every}) comes after the last iteration "
-                f"(--n-iterations {self.n_iterations}); lower --sr-start or leave the schedule "
-                "unset so it scales with --n-iterations")
-        return self
-
-    def sr_params(self) -> dict[str, Any]:
-        return dict(backend="operon", population_size=self.sr_population,
-                    generations=self.sr_generations, tournament_size=self.sr_tournament,
-                    p_crossover=self.sr_p_crossover, p_subtree_mutation=self.sr_p_subtree,
-                    p_hoist_mutation=self.sr_p_hoist, p_point_mutation=self.sr_p_point,
-                    parsimony_coefficient=self.sr_parsimony,
-                    function_set=tuple(self.sr_functions), max_length=self.sr_max_length)
-
-
-def first_fit_iteration(config: ReleaseConfig) -> int | None:
-    """The first iteration it >= sr_start with it % sr_every == 0 within the run, or None."""
-    k = config.sr_every
-    first = -(-config.sr_start // k) * k
-    return first if first <= config.n_iterations else None
-
-
-def logp_reward(predict: Callable[[list[str]], np.ndarray], config: ReleaseConfig) -> RewardFn:
-    """ReLeaSE's reward: reward_in if low < predicted logP < high, else reward_out; invalid: 0."""
-    from sreinforce.chem.molecules import is_valid
-
-    def reward(smiles: list[str]) -> np.ndarray:
-        r = np.full(len(smiles), config.reward_invalid)
-        valid = [i for i, s in enumerate(smiles) if in_alphabet(s) and is_valid(s)]
-        if valid:
-            logp = predict([smiles[i] for i in valid])
-            inside = (logp > config.logp_low) & (logp < config.logp_high)
-            r[valid] = np.where(inside, config.reward_in, config.reward_out)
-        return r
-    return reward
-
-
-class RepeatLimited:
-    """``reward_fn`` with the ``repeat_limit`` memory: the in-range reward of a molecule is paid
-    for its first ``limit`` samples (counted in call order, by canonical SMILES, or the string
-    itself when RDKit cannot parse it); ``penalised``
-    counts the samples paid reward_out instead."""
-
-    def __init__(self, reward_fn: RewardFn, config: ReleaseConfig) -> None:
-        self.reward_fn, self.config = reward_fn, config
-        self.counts: dict[str, int] = {}
-        self.penalised = 0
-
-    def __call__(self, smiles: list[str]) -> np.ndarray:
-        from sreinforce.chem.molecules import canonical
-
-        r = np.array(self.reward_fn(smiles), dtype=float)
-        for i in np.flatnonzero(r == self.config.reward_in):
-            key = canonical(smiles[i]) or smiles[i]
-            self.counts[key] = self.counts.get(key, 0) + 1
-            if self.counts[key] > self.config.repeat_limit:
-                r[i] = self.config.reward_out
-                self.penalised += 1
-        return r
 
 
 def finished_smiles(seq: np.ndarray) -> str:
@@ -294,24 +124,48 @@ def policy_step(model: StackGRU, opt: torch.optim.Optimizer, batch: dict[str, An
     return {"loss": float(loss.detach()), **stats}
 
 
-def sr_requests(model: StackGRU, seqs: list[np.ndarray], rewards: np.ndarray,
-                config: ReleaseConfig, iteration: int) -> tuple[list[dict], dict[str, Any]]:
-    """45 fit requests: states of the valid molecules -> log pi_theta(k | s_t), k = 0..44."""
-    from sreinforce.chem.molecules import prefix_states
+def sr_data(model: StackGRU, seqs: list[np.ndarray], rewards: np.ndarray,
+            config: ReleaseConfig) -> tuple[np.ndarray, np.ndarray, dict[str, Any]] | None:
+    """The fit's data: states X of the valid molecules' prefixes and Y = log pi_theta(k | s),
+    k = 0..44, under the current network; None when no molecule is valid."""
+    from sreinforce.chem.state import prefix_states
 
     keep = [s for s, r in zip(seqs, rewards, strict=True) if r != 0]
     if not keep:
-        return [], {}
-    X = np.concatenate([prefix_states(finished_smiles(s)) for s in keep])
+        return None
+    X = np.concatenate([prefix_states(finished_smiles(s), config.state) for s in keep])
     ids, mask = pad_ids(keep)
     with torch.no_grad():
         logits = F.log_softmax(model(torch.from_numpy(ids)), dim=-1).double().numpy()
     Y = logits[mask[:, 1:]]
-    params = config.sr_params()
     changed = float(np.mean(np.any(X[1:] != X[:-1], axis=1))) if len(X) > 1 else 0.0
-    reqs = [{"params": params, "seed": sr_seed(config.seed, iteration, k), "X": X,
-             "y": Y[:, k], "warm": None} for k in range(Y.shape[1])]
-    return reqs, {"rows": len(X), "state_changed_share": changed, "X": X, "Y": Y}
+    return X, Y, {"rows": len(X), "state_changed_share": changed}
+
+
+def distiller(config: ReleaseConfig) -> tuple[Distiller, deque]:
+    """The shared Distiller on S-ReLeaSE's iteration clock: fits after iterations
+    ``it >= sr_start`` with ``it % sr_every == 0``, each installed at ``it + sr_every``; the
+    IS window opens at ``is_start``. With ``sr_bounds`` each installed pi_sym is clipped to
+    the range of its fit's targets: fits install in the order they were made, so the
+    returned queue, where the caller appends each fit's (2, 45) range or None, carries the
+    ranges to the policy factory."""
+    bounds: deque[np.ndarray | None] = deque()
+
+    def policy(exprs: dict[str, Expression]) -> SymbolicTokenPolicy:
+        return SymbolicTokenPolicy(list(exprs.values()), config.state, bounds.popleft())
+
+    def fidelity(fit: Fit) -> dict[str, Any]:
+        lp = fit.policy.log_probs(fit.X)
+        kl = float(np.mean(np.sum(np.exp(fit.Y) * (fit.Y - lp), axis=1)))
+        b = fit.policy.bounds
+        return {"r2_median": float(np.median(fit.r2_train)), "kl_nn_to_sym": kl,
+                "bounds": None if b is None else b.tolist()}
+
+    return Distiller(Schedule(fit_start=config.sr_start, every=config.sr_every,
+                           sample_start=config.is_start),
+                  [f"token_{k}" for k in range(N_TOKENS)], lambda warm: config.sr_params(),
+                  config.seed, policy, sync=config.sr_sync, metrics=fidelity,
+                  clock="iteration", keep_history=True), bounds
 
 
 def step_lr(config: ReleaseConfig, it: int, j: int) -> float:
@@ -340,29 +194,23 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
         prior = copy.deepcopy(model).eval()
         prior.requires_grad_(False)
     s_release = config.algo == "s-release"
-    fitter = Fitter(sync=config.sr_sync) if s_release else None
-    fit_data: dict[int, dict[str, Any]] = {}
-    fits: list[dict[str, Any]] = []
-    formulas: list[Expression] | None = None
+    dist, fit_bounds = distiller(config) if s_release else (None, None)
     rows, start = [], time.time()
-    policy_reward_fn = RepeatLimited(reward_fn, config) if config.repeat_limit else reward_fn
+    policy_reward_fn = (RepeatLimited(reward_fn, config)
+                        if config.repeat_limit or config.scaffold_bucket else reward_fn)
     csv = CsvLog(out / "iterations.csv", ITERATION_COLUMNS) if out else None
     try:
         for it in range(1, config.n_iterations + 1):
-            t0, sr_wait = time.time(), 0.0
-            # The formulas fitted at iteration it - sr_every are used at iteration it.
-            if s_release and fitter.has(it - config.sr_every):
-                w0 = time.time()
-                formulas, fit_info = _collect(fitter, it - config.sr_every, fit_data)
-                fits.append(fit_info)
-                sr_wait = time.time() - w0
-            policy_rewards, capped, is_stats, kls = [], 0, {}, []
+            t0 = time.time()
+            if s_release:
+                dist.install_due(it)  # the formulas fitted at it - sr_every
+            policy_rewards, capped, is_stats, kls, recent = [], 0, {}, [], []
             for j in range(1, config.n_policy + 1):
-                use_is = (s_release and j == 1 and it >= config.is_start
-                          and it % config.sr_every == 0 and formulas is not None)
+                use_is = (s_release and j == 1 and dist.schedule.in_formula_window(it)
+                          and dist.policy is not None)
                 if use_is:
-                    policy = SymbolicTokenPolicy(formulas)
-                    sampler = lambda n, p=policy: p.sample(n, model.config.max_length, np_rng)  # noqa: E731
+                    sampler = lambda n, p=dist.policy: p.sample(  # noqa: E731
+                        n, model.config.max_length, np_rng)
                 else:
                     sampler = lambda n: nn_sample(model, n, gen)  # noqa: E731
                 batch = replay_batch(sampler, policy_reward_fn, config.n_policy_replay,
@@ -370,6 +218,8 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
                 for group in opt.param_groups:
                     group["lr"] = step_lr(config, it, j)
                 stats = policy_step(model, opt, batch, config, use_is, prior)
+                recent = (recent + [batch])[-math.ceil(config.sr_molecules
+                                                        / config.n_policy_replay):]
                 policy_rewards.append(float(batch["rewards"].mean()))
                 capped += batch["capped"]
                 if "kl_prior" in stats:
@@ -377,15 +227,19 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
                 if use_is:
                     is_stats = {k: stats[k] for k in stats if k.startswith("is_")}
                     is_stats["is_valid"] = float(np.mean(batch["rewards"] != 0))
-                if (j == config.n_policy and s_release and it >= config.sr_start
-                        and it % config.sr_every == 0):
-                    reqs, info = sr_requests(model, batch["seqs"], batch["rewards"], config, it)
-                    if reqs:
-                        fitter.submit(it, reqs)
-                        fit_data[it] = info
+                if j == config.n_policy and s_release and dist.schedule.fits_at(it):
+                    seqs = [s for b in reversed(recent) for s in b["seqs"]][:config.sr_molecules]
+                    rews = np.concatenate([b["rewards"] for b in reversed(recent)])
+                    data = sr_data(model, seqs, rews[:len(seqs)], config)
+                    if data is not None:
+                        X, Y, info = data
+                        fit_bounds.append(np.stack([Y.min(axis=0), Y.max(axis=0)])
+                                           if config.sr_bounds else None)
+                        dist.fit(it, X, Y, info)
             row = {"iteration": it, "policy_reward": float(np.mean(policy_rewards)),
                    "capped": capped, "is_steps": int(bool(is_stats)), **is_stats,
-                   "sr_wait_seconds": sr_wait, "kl_prior": float(np.mean(kls)) if kls else None}
+                   "sr_wait_seconds": dist.pop_wait_seconds() if s_release else 0.0,
+                   "kl_prior": float(np.mean(kls)) if kls else None}
             if monitor is not None:
                 row.update(monitor(model, it))
             row["seconds"] = time.time() - t0
@@ -399,150 +253,13 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
                    if "monitor_reward" in row else "")
                 + (f", capped {capped}" if capped else "")
                 + (f", IS ratio mean {is_stats['is_ratio_mean']:.3g}" if is_stats else ""))
-        if s_release:
-            for pending in sorted(fit_data):
-                formulas, fit_info = _collect(fitter, pending, fit_data)
-                fits.append(fit_info)
     finally:
-        if fitter:
-            fitter.close()
+        if dist:
+            dist.finish()  # every pending fit, in order: the last one is the final pi_sym
         if csv:
             csv.close()
-    return {"rows": rows, "fits": fits, "formulas": formulas,
+    policy = dist.policy if dist else None
+    return {"rows": rows, "fits": dist.history if dist else [], "policy": policy,
+            "formulas": None if policy is None else policy.formulas,
             "seconds": time.time() - start,
             "repeat_penalised": getattr(policy_reward_fn, "penalised", 0)}
-
-
-def _collect(fitter: Fitter, it: int, fit_data: dict[int, dict[str, Any]]
-             ) -> tuple[list[Expression], dict[str, Any]]:
-    """Formulas of fit ``it`` and their fidelity on the data they were fitted on."""
-    results = fitter.result(it)
-    info = fit_data.pop(it)
-    exprs = [Expression.from_json(r["expression"]) for r in results]
-    X, Y = info["X"], info["Y"]
-    r2 = [r2_score(Y[:, k], np.broadcast_to(np.asarray(e.evaluate(X), float), (len(X),)))
-          for k, e in enumerate(exprs)]
-    lp = SymbolicTokenPolicy(exprs).log_probs(X)
-    kl = float(np.mean(np.sum(np.exp(Y) * (Y - lp), axis=1)))
-    return exprs, {"iteration": it, "rows": info["rows"],
-                   "state_changed_share": info["state_changed_share"],
-                   "r2_median": float(np.median(r2)), "kl_nn_to_sym": kl,
-                   "fit_seconds": float(sum(r["seconds"] for r in results)),
-                   "formulas": [str(e) for e in exprs]}
-
-
-def config_dict(config: ReleaseConfig) -> dict[str, Any]:
-    d = dataclasses.asdict(config)
-    d["sr_functions"] = list(d["sr_functions"])
-    return d
-
-
-def _sample_smiles(model: StackGRU, n: int, gen: torch.Generator) -> list[str]:
-    seqs, _ = nn_sample(model, n, gen)
-    return [finished_smiles(s) for s in seqs]
-
-
-def run(config: ReleaseConfig, out: Path, generator: str | None = None,
-        compare: str | None = None, log: Callable[[str], None] = print) -> dict[str, Any]:
-    """``sreinforce chem train``: fine-tune, evaluate before/after, write the run directory."""
-    from sreinforce.chem import weights
-    from sreinforce.chem.evaluate import corpus_stats, describe
-    from sreinforce.chem.report import write_report
-    from sreinforce.chem.vocab import load_corpus
-
-    config.validate()
-    out = Path(out)
-    if (out / "summary.json").exists():
-        raise UserError(f"{out} already holds a finished run; choose another --out")
-    out.mkdir(parents=True, exist_ok=True)
-    for name in ("iterations.csv",):
-        (out / name).unlink(missing_ok=True)
-    model, gen_meta = weights.generator(generator)
-    predictor, pred_meta = weights.predictor(config.predictor)
-    corpus = tuple(load_corpus())
-    corpus_canon, corpus_heavy = corpus_stats(corpus)
-    write_json(out / "config.json", {"config": config_dict(config), "generator": generator
-                                     or "shipped", "generator_steps": gen_meta.get("steps")})
-    reward_fn = logp_reward(predictor.predict, config)
-    eval_gen = torch.Generator().manual_seed(config.seed + 1)
-
-    from sreinforce.chem.molecules import is_valid
-
-    def metrics(smiles: list[str]) -> tuple[dict[str, float], list[dict]]:
-        m, rows = describe(smiles, predictor.predict, corpus_canon, config.logp_low,
-                           config.logp_high)
-        m["mean_reward"] = float(reward_fn(smiles).mean())
-        return m, rows
-
-    t0 = time.time()
-    before, before_rows = metrics(_sample_smiles(model, config.n_to_generate, eval_gen))
-    log(f"before: valid {before['validity']:.1%}, in range (RDKit) {before['in_range_rdkit']:.1%}")
-
-    def monitor(m: StackGRU, it: int) -> dict[str, float]:
-        smiles = _sample_smiles(m, config.n_to_generate, eval_gen)
-        r = reward_fn(smiles)
-        # RDKit's verdict, not r != reward_invalid (a config may give valid molecules 0 too)
-        valid = np.array([bool(s) and in_alphabet(s) and is_valid(s) for s in smiles])
-        logp = predictor.predict([s for s, v in zip(smiles, valid, strict=True) if v])
-        inside = (logp > config.logp_low) & (logp < config.logp_high)
-        distinct = {s for s, v in zip(smiles, valid, strict=True) if v}
-        return {"monitor_reward": float(r.mean()), "monitor_valid": float(valid.mean()),
-                "monitor_unique": len(distinct) / max(int(valid.sum()), 1),
-                "monitor_in_range": float(inside.mean()) if len(logp) else 0.0,
-                "monitor_logp_mean": float(logp.mean()) if len(logp) else None}
-
-    result = finetune(model, reward_fn, config, monitor=monitor, log=log, out=out)
-    after, after_rows = metrics(_sample_smiles(model, config.n_to_generate, eval_gen))
-    log(f"after: valid {after['validity']:.1%}, in range (RDKit) {after['in_range_rdkit']:.1%}")
-    from sreinforce.chem.molecules import prefix_states
-
-    changed = [np.any(st[1:] != st[:-1], axis=1).mean()
-               for st in (prefix_states(r["smiles"]) for r in after_rows if r["valid"])]
-    summary: dict[str, Any] = {
-        "algo": config.algo, "predictor": config.predictor,
-        "predictor_held_r2": pred_meta.get("held_r2"),
-        "generator_pretrain_steps": gen_meta.get("steps"),
-        "corpus_size": len(corpus), "corpus_heavy_atoms_mean": corpus_heavy,
-        "before": before, "after": after,
-        "final_reward": float(np.mean([r["policy_reward"] for r in result["rows"][-5:]])),
-        "max_policy_reward": float(max(r["policy_reward"] for r in result["rows"])),
-        "capped_total": int(sum(r["capped"] for r in result["rows"])),
-        "repeat_penalised": int(result["repeat_penalised"]),
-        "state_changed_share": float(np.mean(changed)) if changed else None,
-        "finetune_seconds": result["seconds"], "total_seconds": time.time() - t0,
-        "sample_molecules": [r["smiles"] for r in after_rows if r["valid"]][:20],
-    }
-    if config.algo == "s-release" and result["formulas"] is not None:
-        from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy
-        from sreinforce.chem.vocab import TOKENS
-
-        write_json(out / "formulas.json", {
-            "tokens": list(TOKENS), "fits": result["fits"],
-            "final": [e.to_json() for e in result["formulas"]]})
-        sym = SymbolicTokenPolicy(result["formulas"])
-        n_sym = min(200, config.n_to_generate)
-        seqs, _ = sym.sample(n_sym, model.config.max_length, np.random.default_rng(config.seed))
-        sym_metrics, _ = metrics([finished_smiles(s) for s in seqs])
-        summary["symbolic_policy_alone"] = sym_metrics
-        summary["formulas_first_three"] = {repr(TOKENS[k]): str(result["formulas"][k])
-                                           for k in range(3)}
-        summary["fits"] = [{k: v for k, v in f.items() if k != "formulas"}
-                           for f in result["fits"]]
-    from sreinforce.chem.generator import save as save_generator
-
-    save_generator(model, out / "generator_finetuned.pt", {"finetuned_from": generator
-                                                           or "shipped"})
-    _write_samples(out / "samples_before.csv", before_rows)
-    _write_samples(out / "samples_after.csv", after_rows)
-    write_report(out, summary, result["rows"], before_rows, after_rows, config,
-                 compare=Path(compare) if compare else None)
-    write_json(out / "summary.json", summary)
-    return summary
-
-
-def _write_samples(path: Path, rows: list[dict]) -> None:
-    cols = ("smiles", "valid", "predicted_logp", "crippen_logp", "heavy_atoms")
-    log = CsvLog(path, cols)
-    for r in rows:
-        log.write(r)
-    log.close()
