@@ -1,6 +1,7 @@
 """Wall time of S-REINFORCE relative to REINFORCE on CartPole-v0, full 2000-episode schedule,
 same seed, same run: SR in the background worker vs in line, fast vs paper SR budget, and
-where the time goes (rollout, update, waiting for SR; SR CPU seconds in the engine).
+where the time goes (rollout, update, SR time in the loop; SR CPU seconds in the engine; CPU
+seconds of the training process and of the worker).
 
     .venv/bin/python benchmarks/bench_overhead.py [--episodes 2000] [--seed 0] [--skip-paper]
 """
@@ -11,6 +12,7 @@ import argparse
 import csv
 import json
 import os
+import resource
 import statistics
 import sys
 import tempfile
@@ -26,15 +28,18 @@ from record import write  # noqa: E402  (benchmarks/ is not a package)
 def run(algo: str, out: Path, episodes: int, seed: int, **overrides) -> dict:
     agent = registry()[algo].from_preset("cartpole", seed=seed, episodes=episodes,
                                           eval_episodes=20, **overrides)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
     agent.learn(out=out, progress=False)
-    wall = time.perf_counter() - start
+    wall, cpu = time.perf_counter() - start, time.process_time() - cpu
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)  # the SR worker, waited for at the end
+    worker_cpu = (after.ru_utime + after.ru_stime) - (children.ru_utime + children.ru_stime)
     rows = list(csv.DictReader(open(out / "timing.csv")))
     summary = json.loads((out / "summary.json").read_text())
     parts = {k: sum(float(r[k]) for r in rows) for k in
              ("rollout_seconds", "update_seconds", "sr_wait_seconds")}
-    return {"wall": wall, **parts, "steps": sum(int(r["length"]) for r in
-                                                csv.DictReader(open(out / "metrics.csv"))),
+    steps = sum(int(r["length"]) for r in csv.DictReader(open(out / "metrics.csv")))
+    return {"wall": wall, "cpu": cpu, "worker_cpu": worker_cpu, **parts, "steps": steps,
             "sr_cpu": summary.get("sr_seconds", 0.0),
             "final": summary["final_return"],
             "sym_greedy": summary.get("symbolic_eval_greedy", {}).get("mean")}
@@ -66,19 +71,25 @@ def main() -> None:
         results[name] = sorted(runs, key=lambda x: x["wall"])[len(runs) // 2]
         results[name]["wall"] = statistics.median(walls[name])
     base = results["REINFORCE"]["wall"]
-    print(f"{'variant':28s} {'wall s':>8s} {'ratio':>6s} {'rollout':>8s} {'update':>7s} "
-          f"{'SR wait':>8s} {'SR cpu':>7s} {'final':>7s} {'sym greedy':>10s}")
+    base_cpu = results["REINFORCE"]["cpu"]
+    print(f"{'variant':28s} {'wall s':>8s} {'ratio':>6s} {'cpu s':>6s} {'cpu ratio':>9s} "
+          f"{'worker':>6s} {'rollout':>8s} {'update':>7s} {'SR wait':>8s} {'SR cpu':>7s} "
+          f"{'final':>7s} {'sym greedy':>10s}")
     for name, r in results.items():
         sym = "" if r["sym_greedy"] is None else f"{r['sym_greedy']:.1f}"
-        print(f"{name:28s} {r['wall']:8.1f} {r['wall'] / base:6.2f} {r['rollout_seconds']:8.1f} "
+        print(f"{name:28s} {r['wall']:8.1f} {r['wall'] / base:6.2f} {r['cpu']:6.1f} "
+              f"{r['cpu'] / base_cpu:9.2f} {r['worker_cpu']:6.1f} {r['rollout_seconds']:8.1f} "
               f"{r['update_seconds']:7.1f} {r['sr_wait_seconds']:8.1f} {r['sr_cpu']:7.1f} "
               f"{r['final']:7.1f} {sym:>10s}")
+    print("cpu: CPU seconds of the training process (the worker's apart): on a busy machine "
+          "the wall ratio measures the other jobs as much as ours")
     print(f"wall: median of {args.repeats} repeats (paper budget: 1 run); "
           "target: fast, worker ratio <= 1.5")
     write("bench_overhead", {
         "episodes": args.episodes, "seed": args.seed, "repeats": args.repeats,
         "median": results, "wall_runs": walls,
         "ratio": {name: r["wall"] / base for name, r in results.items()},
+        "cpu_ratio": {name: r["cpu"] / base_cpu for name, r in results.items()},
         "target_ratio": {"S-REINFORCE fast, worker": 1.5}}, load,
         f"benchmarks/bench_overhead.py --episodes {args.episodes} --repeats {args.repeats}"
         + (" --skip-paper" if args.skip_paper else ""))
