@@ -4,6 +4,8 @@ One loop, three hooks: ``_sampler(E)`` picks the policy that samples episode E, 
 logp, G)`` gives the loss and its gradient d loss / d logp (the network back-propagates it),
 ``_after_update(E, traj)`` runs after the optimizer step.
 REINFORCE uses the defaults; S-REINFORCE (s_reinforce.py) overrides them with Algorithm 1.
+Files are :class:`~sreinforce.algorithms.rundir.RunDir`'s job; what happens after each
+episode besides training (logs, progress, checkpoints, user ``callback=``) is callbacks.py's.
 """
 
 from __future__ import annotations

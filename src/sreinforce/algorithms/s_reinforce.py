@@ -43,7 +43,6 @@ class SReinforce(Agent):
         super().__init__(env, seed, **kwargs)
         self.distiller = control_distiller(self.config, self.space, self.net)
         self.schedule = self.distiller.schedule
-        self.output_names = self.distiller.outputs
         self.n_is_episodes = 0
 
     @property
@@ -121,6 +120,5 @@ class SReinforce(Agent):
             write_json(self._files(out_dir).path / "policy.json", self.symbolic_policy.to_json())
 
     def _load_extra(self, run_dir: Path) -> None:
-        path = run_dir / "policy.json"
-        if path.exists():
-            self.symbolic_policy = SymbolicPolicy.from_json(read_json(path))
+        if (run_dir / "policy.json").exists():
+            self.symbolic_policy = SymbolicPolicy.from_json(read_json(run_dir / "policy.json"))
