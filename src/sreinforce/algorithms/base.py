@@ -214,6 +214,7 @@ class Agent:
                 o.close()
             if run is not None:
                 run.close_logs()
+            self._run = None
             self._close_logs()
         if run is not None:
             run.write_summary(self.summary())
@@ -326,10 +327,12 @@ class Agent:
         return None
 
     def _files(self, out_dir: str | Path | None) -> RunDir:
-        """The open run (with its logs) when ``out_dir`` is it or None, else a bare RunDir."""
+        """The run being trained (with its open logs) when ``out_dir`` is it or None, else a
+        bare RunDir of ``out_dir`` (default: the run directory of the last ``learn``)."""
         run = self._run
         if run is not None and (out_dir is None or Path(out_dir).resolve() == run.path.resolve()):
             return run
+        out_dir = out_dir if out_dir is not None else self.run_dir
         if out_dir is None:
             raise UserError("no run directory: pass one, or learn(out=...) first")
         return RunDir(out_dir)
