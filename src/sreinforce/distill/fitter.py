@@ -63,8 +63,12 @@ class Fitter:
     def start(self) -> None:
         """Start the worker now, so its imports overlap with the steps before the first fit."""
         if not self.sync and self._proc is None:
+            # its own session: under the kernel's autogroup scheduling a busy machine then
+            # shares CPU between the trainer and the worker as two jobs, instead of giving
+            # both one job's share; it still exits when the trainer does (EOF on stdin)
             self._proc = subprocess.Popen([sys.executable, "-m", "sreinforce.distill.worker"],
-                                          stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+                                          stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                          start_new_session=True)
 
     def has(self, t: int) -> bool:
         return t in self._pending

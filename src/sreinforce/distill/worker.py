@@ -1,7 +1,8 @@
 """The SR worker process: ``python -m sreinforce.distill.worker``, started by :class:`Fitter`.
 
 It reads pickled lists of fit requests on stdin and answers each with ``("ok", results)`` or
-``("error", traceback)`` on stdout, until EOF. Stateless: a result depends on its request only.
+``("error", traceback)`` on stdout, until EOF or until the trainer is gone. Stateless: a
+result depends on its request only.
 """
 
 from __future__ import annotations
@@ -32,8 +33,11 @@ def main() -> None:
             reply = ("ok", [fit_one(r) for r in requests])
         except Exception:  # report to the parent, which raises
             reply = ("error", traceback.format_exc())
-        pickle.dump(reply, out, protocol=pickle.HIGHEST_PROTOCOL)
-        out.flush()
+        try:
+            pickle.dump(reply, out, protocol=pickle.HIGHEST_PROTOCOL)
+            out.flush()
+        except BrokenPipeError:  # the trainer is gone (killed): nothing to answer
+            return
 
 
 if __name__ == "__main__":
