@@ -43,7 +43,6 @@ class SReinforce(Agent):
         super().__init__(env, seed, **kwargs)
         self.distiller = control_distiller(self.config, self.space, self.net)
         self.schedule = self.distiller.schedule
-        self.output_names = self.distiller.outputs
         self.n_is_episodes = 0
 
     @property
