@@ -21,6 +21,8 @@ SCHEDULED_ALGOS = ("s-reinforce",)
 SCHEDULE = frozenset({"sr_start", "sr_every", "is_start", "is_stop"})
 MAX_SEED = 2**32 - 1
 """Seeds are 0..2^32-1: numpy's SeedSequence and torch.manual_seed both take them."""
+MAX_INT = 2**31 - 1
+"""Every other integer setting fits a C int (torch, gymnasium and the engines take them)."""
 ACTIVATIONS = ("tanh", "relu", "elu")
 
 
@@ -139,7 +141,7 @@ class Config:
             (self.ent_coef >= 0, f"ent_coef must be >= 0, got {self.ent_coef}"),
             (self.value_steps >= 1, f"value_steps must be >= 1, got {self.value_steps}"),
             (self.max_episode_steps >= 0, "max_episode_steps must be >= 0"),
-            (self.torch_threads >= 1, "torch_threads must be >= 1"),
+            (1 <= self.torch_threads <= 1024, "torch_threads must be in 1..1024"),
             (self.eval_episodes >= 0, "eval_episodes must be >= 0"),
             (self.checkpoint_every >= 0, "checkpoint_every must be >= 0"),
             (self.sr_every > 0, f"sr_every must be > 0, got {self.sr_every}"),
@@ -192,8 +194,10 @@ class Config:
             elif isinstance(default, bool):
                 ok, what = isinstance(value, bool), "true or false"
             elif isinstance(default, int):
-                ok = isinstance(value, int) and not isinstance(value, bool)
-                what = "an integer"
+                bound = MAX_SEED if f.name == "seed" else MAX_INT
+                ok = (isinstance(value, int) and not isinstance(value, bool)
+                      and abs(value) <= bound)
+                what = f"an integer of at most {bound}"
             elif isinstance(default, float):
                 ok = (isinstance(value, (int, float)) and not isinstance(value, bool)
                       and math.isfinite(value))

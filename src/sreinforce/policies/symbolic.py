@@ -78,10 +78,15 @@ def _flag(name: str, value: Any) -> bool:
     return bool(value)
 
 
-def _integer(name: str, value: Any, low: int) -> int:
+MAX_OUTPUTS = 10_000
+"""Most actions (discrete) or action dimensions (continuous) a policy file may declare."""
+
+
+def _integer(name: str, value: Any, low: int, high: int = MAX_OUTPUTS) -> int:
     if not isinstance(value, (int, np.integer)) or isinstance(value, (bool, np.bool_)) \
-            or value < low:
-        raise UserError(f"policy field {name} must be an integer >= {low}, got {value!r:.80}")
+            or not low <= value <= high:
+        raise UserError(f"policy field {name} must be an integer in {low}..{high}, "
+                        f"got {str(value)[:40]}")
     return int(value)
 
 
@@ -180,7 +185,7 @@ class SymbolicPolicy:
         self.width = widths.pop()
         if obs_dim == -1:
             obs_dim = self.width
-        if obs_dim is not None and _integer("obs_dim", obs_dim, 0) != self.width:
+        if obs_dim is not None and _integer("obs_dim", obs_dim, 0, 2**31) != self.width:
             raise UserError(f"policy field obs_dim ({obs_dim}) differs from the formulas' input "
                             f"width ({self.width})")
         self.obs_dim = obs_dim

@@ -26,6 +26,11 @@ FORMAT_VERSION = 1
 
 _PRECEDENCE = {"+": 1, "-": 1, "*": 2, "/": 2}
 
+MAX_LATEX_GUARDS = 4
+"""sympy's Piecewise slows down steeply with protected operators nested in the guarded
+argument of others (measured here: 0.02 s at 1, 1.1 s at 3, 3.6 s at 4, minutes at 100);
+fitted formulas nest at most 2 (tests/data/fitted_formulas.txt)."""
+
 
 def default_names(n_features: int) -> list[str]:
     """The default variable names ``s0 .. s{d-1}`` (s for state)."""
@@ -130,10 +135,20 @@ class Expression:
         return sp.simplify(expr) if simplify else expr
 
     def latex(self, simplify: bool = False) -> str:
-        """LaTeX of `sympy()`; protected operators show as piecewise cases."""
+        """LaTeX of `sympy()`; protected operators show as piecewise cases. FormulaError if
+        the tree is too deep for sympy's recursive printer."""
         import sympy as sp
 
-        return sp.latex(self.sympy(simplify=simplify))
+        nesting = _guard_depth(self.root)
+        if nesting > MAX_LATEX_GUARDS:
+            raise FormulaError(f"the LaTeX export takes protected operators (div, inv, log) "
+                               f"nested at most {MAX_LATEX_GUARDS} deep; this formula nests "
+                               f"{nesting}: export it as python or json")
+        try:
+            return sp.latex(self.sympy(simplify=simplify))
+        except Exception as exc:  # sympy raises many types (recursion, overflow, 'zoo')
+            raise FormulaError(f"sympy cannot print formula {str(self)[:60]!r} as LaTeX "
+                               f"({type(exc).__name__}): export it as python or json") from None
 
     def python(self, name: str = "f") -> str:
         """Source of a standalone numpy function ``name(X)`` that reproduces `evaluate`."""
@@ -223,6 +238,16 @@ def _count(node: Node) -> int:
     return 1
 
 
+def _guard_depth(node: Node) -> int:
+    """How deep protected operators nest inside the guarded argument of one another."""
+    if not isinstance(node, Call):
+        return 0
+    if node.op in ("div", "inv", "log"):
+        guarded = 1 if node.op == "div" else 0
+        return max(_guard_depth(a) + (i == guarded) for i, a in enumerate(node.args))
+    return max(_guard_depth(a) for a in node.args)
+
+
 def _ops(node: Node) -> set[str]:
     if isinstance(node, Call):
         return {node.op}.union(*(_ops(a) for a in node.args))
@@ -277,8 +302,10 @@ def _node_from_json(data: Any, depth: int = 0) -> Node:
         raise FormulaError(f"malformed expression node {data!r:.80}")
     if set(data) == {"const"}:
         value = data["const"]
-        if not isinstance(value, (int, float)) or isinstance(value, bool):
-            raise FormulaError(f"expression constant must be a number, got {value!r:.80}")
+        if not isinstance(value, (int, float)) or isinstance(value, bool) or (
+                isinstance(value, int) and abs(value) > 2**1023):
+            raise FormulaError(f"expression constant must be a float64 number, "
+                               f"got {str(value)[:40]}")
         return Const(float(value))
     if set(data) == {"var"}:
         index = data["var"]

@@ -38,7 +38,7 @@ MAX_LENGTH = 20_000
 """Longest formula text accepted, in characters."""
 
 MAX_DEPTH = 100
-"""Deepest tree accepted (parentheses, calls and operator chains all count)."""
+"""Deepest tree accepted, and deepest nesting of parentheses and calls."""
 
 MAX_POWER = 16
 """Largest |n| of an integer power ``x**n``."""
@@ -151,17 +151,15 @@ class _Parser:
         return node, depth
 
     def unary(self, level: int) -> tuple[Node, int]:
-        self.deep(level)
-        if self.is_op("+"):
-            self.take()
-            return self.unary(level + 1)
-        if self.is_op("-"):
-            self.take()
-            node, depth = self.unary(level + 1)
-            if isinstance(node, Const):
-                return Const(-node.value), depth
-            return Call("neg", (node,)), self.deep(depth + 1)
-        return self.power(level)
+        negate = 0
+        while self.is_op("+", "-"):  # a loop, not recursion: "----x" costs no stack
+            negate += self.take().text == "-"
+        node, depth = self.power(level)
+        if isinstance(node, Const) and negate:
+            return Const(-node.value if negate % 2 else node.value), depth
+        for _ in range(negate):
+            node, depth = Call("neg", (node,)), self.deep(depth + 1)
+        return node, depth
 
     def power(self, level: int) -> tuple[Node, int]:
         base, depth = self.atom(level)
