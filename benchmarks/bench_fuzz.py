@@ -1,7 +1,10 @@
 """Fuzz: >= 10^5 (random formula, input) cases must evaluate finite on the documented range
-(|x| <= 100, formulas up to 12 leaves, every primitive) and give valid distributions.
+(|x| <= 100, formulas up to 12 leaves, every primitive) and give valid distributions; then
+10^4 formula strings (parsed or refused, nothing executed) and 10^4 policy.json documents
+(loaded or refused, exported and imported, nothing executed), each printing its failures.
 
     .venv/bin/python benchmarks/bench_fuzz.py [--formulas 2000] [--rows 50]
+        [--strings 10000] [--documents 10000]
 """
 
 from __future__ import annotations
@@ -15,16 +18,44 @@ import numpy as np
 from hypothesis import given, settings
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from fuzzing import (  # noqa: E402
+    OUTCOMES,
+    SENTINEL_CALLS,
+    check_formula,
+    check_policy_doc,
+    formula_texts,
+    install_sentinel,
+    policy_docs,
+)
 from strategies import INPUT_BOUND, N_FEATURES, trees  # noqa: E402
 
 from sreinforce.policies.symbolic import SymbolicPolicy  # noqa: E402
 from sreinforce.symbolic.expression import Expression  # noqa: E402
 
 
+def run_checker(strategy, checker, n: int) -> list[str]:
+    """``n`` hypothesis cases through ``checker``; every failure is collected, none raised."""
+    failures: list[str] = []
+
+    @settings(max_examples=n, deadline=None, database=None)
+    @given(strategy)
+    def fuzz(case):
+        result = checker(case)
+        if result is not None:
+            failures.append(result)
+
+    start = time.perf_counter()
+    fuzz()
+    print(f"  ({time.perf_counter() - start:.1f} s)")
+    return failures
+
+
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--formulas", type=int, default=2000)
     p.add_argument("--rows", type=int, default=50)
+    p.add_argument("--strings", type=int, default=10_000)
+    p.add_argument("--documents", type=int, default=10_000)
     args = p.parse_args()
     names = [f"s{i}" for i in range(N_FEATURES)]
     count = {"cases": 0}
@@ -46,6 +77,17 @@ def main() -> None:
     check()
     print(f"{count['cases']} (formula, input) cases finite and valid in "
           f"{time.perf_counter() - start:.1f} s")
+    install_sentinel()
+    for label, strategy, checker, n in (("formula strings", formula_texts, check_formula,
+                                         args.strings),
+                                        ("policy.json documents", policy_docs(),
+                                         check_policy_doc, args.documents)):
+        failures = run_checker(strategy, checker, n)
+        print(f"{label}: {n} cases, {len(failures)} failures, {len(SENTINEL_CALLS)} code "
+              f"executions so far")
+        for line in sorted(set(failures))[:20]:
+            print(f"  {line}")
+    print("outcomes: " + ", ".join(f"{k} {v}" for k, v in sorted(OUTCOMES.items())))
 
 
 if __name__ == "__main__":
