@@ -208,6 +208,8 @@ def test_experiment_writes_runs_manifest_and_report(one_worker):
     assert call["executed"] == 2 and call["skipped"] == 0 and call["machine"]["nproc"]
     assert sorted(manifest["jobs"]) == ["demo/s-reinforce/seed0", "demo/s-reinforce/seed1"]
     assert (one_worker / "report.md").exists() and (one_worker / "demo.png").exists()
+    goals = (one_worker / "report.md").read_text().split("## Goals", 1)[1].split("##", 1)[0]
+    assert "No goals are set for these presets" in goals and "| preset |" not in goals
 
 
 def test_finished_runs_are_skipped_and_interrupted_ones_rerun(one_worker):

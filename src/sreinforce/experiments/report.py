@@ -408,7 +408,12 @@ def render_markdown(report: dict[str, Any]) -> str:
                   "| preset | formula source | greedy | sampling |", "|---|---|---|---|"]
         for preset, name, ref in refs:
             lines.append(f"| {preset} | {name} | {_pm(ref['greedy'])} | {_pm(ref['sampling'])} |")
-    lines += ["", "## Goals", "", "| preset | goal | value | result |", "|---|---|---|---|"]
+    lines += ["", "## Goals", ""]
+    if report["goals"]:
+        lines += ["| preset | goal | value | result |", "|---|---|---|---|"]
+    else:
+        lines.append("No goals are set for these presets (goals exist for cartpole, acrobot, "
+                     "lunarlander and for REINFORCE against the paper's baselines).")
     for g in report["goals"]:
         result = {True: "pass", False: "FAIL", None: "n/a"}[g["pass"]]
         lines.append(f"| {g['preset']} | {g['goal']} | {g['value']} | {result} |")
