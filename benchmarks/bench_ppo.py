@@ -98,6 +98,8 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--envs", default="cartpole,lunarlander")
     ap.add_argument("--s-ppo", action="store_true", help="also time S-PPO (its overhead)")
+    ap.add_argument("--steps", type=int, default=None,
+                    help="override the env steps of every case (a shorter run on a busy machine)")
     args = ap.parse_args()
     torch.set_num_threads(1)
     report = {"machine": {"nproc": os.cpu_count(), "platform": platform.platform(),
@@ -107,6 +109,7 @@ def main() -> None:
         report["envs"] = json.loads(OUT.read_text()).get("envs", {})
     for name in args.envs.split(","):
         preset, steps = CASES[name]
+        steps = args.steps or steps
         runs: dict[str, list[dict]] = {"ours": [], "sb3": []}
         if args.s_ppo:
             runs["ours_s_ppo"] = []
@@ -119,7 +122,8 @@ def main() -> None:
                   {k: round(v[-1]["final_return"], 1) for k, v in runs.items()}, flush=True)
         entry = {"preset": preset, "steps": steps, "seeds": args.seeds, "runs": runs,
                  "command": f"python benchmarks/bench_ppo.py --seeds {args.seeds} --envs {name}"
-                            + (" --s-ppo" if args.s_ppo else "")}
+                            + (" --s-ppo" if args.s_ppo else "")
+                            + (f" --steps {args.steps}" if args.steps else "")}
         for who in runs:
             entry[who] = {k: median(runs[who], k) for k in ("wall_seconds", "non_env_seconds",
                                                             "final_return")}
