@@ -48,10 +48,16 @@ def test_clipped_surrogate_gradient_sign(adv, log_ratio, sign):
     assert float(frac) == (1.0 if abs(np.exp(log_ratio) - 1) > 0.2 else 0.0)
 
 
-def _autograd_grads(net, obs, act, old, adv, ret, val, clip, clip_vf, ent_coef, vf_coef):
+def _autograd_grads(net, obs, act, old, adv, ret, val, clip, clip_vf, ent_coef, vf_coef,
+                    weight=None):
     net.zero_grad()
     logp, ent = net.log_prob_entropy(obs, act)
-    pg, _, _ = clipped_surrogate(logp, old, adv, clip)
+    if weight is None:
+        pg, _, _ = clipped_surrogate(logp, old, adv, clip)
+    else:  # a per-sample IS weight on the surrogate
+        ratio = torch.exp(logp - old)
+        pg = -(weight * torch.min(adv * ratio,
+                                  adv * torch.clamp(ratio, 1 - clip, 1 + clip))).mean()
     v = net.value(obs)
     if clip_vf:
         v = val + torch.clamp(v - val, -clip_vf, clip_vf)
@@ -73,14 +79,16 @@ def test_hand_written_gradient_equals_autograd(head, clip_vf):
     old = (net.log_prob_entropy(obs, act)[0] + 0.3 * torch.randn(b)).detach()
     adv, ret, val = torch.randn(b), torch.randn(b), torch.randn(b)
     args = (obs, act, old, adv, ret, val, 0.2, clip_vf, 0.01, 0.5)
-    expected = _autograd_grads(net, *args)
     opt = FlatAdam([p for p in net.parameters() if p.requires_grad], lr=1e-3)
-    opt.zero_grad()
-    stats = ppo_loss_grad(net, *args)
-    got = [p.grad for p in net.parameters() if p.requires_grad]
-    for e, g in zip(expected, got, strict=True):
-        torch.testing.assert_close(g, e, rtol=1e-4, atol=1e-6)
-    assert float(stats[2]) > 0  # entropy
+    weight = torch.rand(b) * 2
+    for kw in ({}, {"weight": weight}):
+        expected = _autograd_grads(net, *args, **kw)
+        opt.zero_grad()
+        stats = ppo_loss_grad(net, *args, **kw)
+        got = [p.grad for p in net.parameters() if p.requires_grad]
+        for e, g in zip(expected, got, strict=True):
+            torch.testing.assert_close(g, e, rtol=1e-4, atol=1e-6)
+        assert float(stats[2]) > 0  # entropy
 
 
 def test_running_mean_std_matches_numpy_over_batches():

@@ -135,6 +135,12 @@ class PPO:
         """Actions for one vector step and, for a formula rollout, their log-probabilities."""
         return self._policy.step(obs_n, rng), None
 
+    def _off_policy(self, net_logp: torch.Tensor, behaviour_logp: torch.Tensor
+                    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """(log pi_old for the ratio, per-sample weight) of a rollout another policy
+        collected (S-PPO's formula rollouts)."""
+        return behaviour_logp, torch.ones_like(net_logp)
+
     def _ratio_cap(self, sampler: str) -> float:
         """Dual-clip cap of the ratio where A < 0 (S-PPO's formula rollouts); 0 = none."""
         return 0.0
@@ -215,10 +221,11 @@ class PPO:
             v_all = self.net.value(torch.cat([flat, torch.from_numpy(np.concatenate(extra))]))
             v_all = v_all.double().numpy()
             actions_t = torch.from_numpy(act_buf.reshape(t_max * n, *act_shape))
-            if behav is None:
-                old_logp = self.net.log_prob_entropy(flat, actions_t)[0]
-            else:
-                old_logp = torch.from_numpy(behav.reshape(-1)).float()
+            old_logp = self.net.log_prob_entropy(flat, actions_t)[0]
+            weight = torch.ones(t_max * n)
+            if behav is not None:
+                old_logp, weight = self._off_policy(old_logp,
+                                                    torch.from_numpy(behav.reshape(-1)).float())
         values = v_all[:t_max * n].reshape(t_max, n)
         last_values = v_all[t_max * n:t_max * n + n]
         rewards = bootstrap_truncated(rew_buf, truncated_at, v_all[t_max * n + n:], gamma)
@@ -227,7 +234,8 @@ class PPO:
         self.time_split["env"] += env_seconds
         self.time_split["inference"] += rollout_seconds - env_seconds
         return {"obs": flat, "raw": raw_buf.reshape(t_max * n, obs_dim), "actions": actions_t,
-                "old_logp": old_logp, "values": values.reshape(-1), "adv": adv.reshape(-1),
+                "old_logp": old_logp, "weight": weight, "values": values.reshape(-1),
+                "adv": adv.reshape(-1),
                 "returns": ret.reshape(-1), "rows": rows, "sampler": sampler,
                 "env_seconds": env_seconds, "inference_seconds": rollout_seconds - env_seconds}
 
@@ -245,11 +253,13 @@ class PPO:
         self.optimizer.param_groups[0]["lr"] = lr
         obs, actions, old_logp = batch["obs"], batch["actions"], batch["old_logp"]
         size, d_obs = obs.shape
-        # one table, one gather per minibatch: obs | actions | old logp | adv | return | value
+        # one table, one gather per minibatch:
+        # obs | actions | old logp | adv | return | value | IS weight
         cols = [obs, actions.float().reshape(size, -1), old_logp.view(-1, 1)] + [
-            torch.from_numpy(batch[k]).float().view(-1, 1) for k in ("adv", "returns", "values")]
+            torch.from_numpy(batch[k]).float().view(-1, 1) for k in ("adv", "returns", "values")
+        ] + [batch["weight"].view(-1, 1)]
         table = torch.cat(cols, dim=1)
-        d_act = table.shape[1] - d_obs - 4
+        d_act = table.shape[1] - d_obs - 5
         mb = min(c.batch_size, size)
         rng = np.random.default_rng([c.seed, update, 12])
         sums = torch.zeros(5)
@@ -267,7 +277,7 @@ class PPO:
                 stats = ppo_loss_grad(self.net, o, a_.squeeze(1) if self.discrete else a_,
                                       tail[:, 0], adv, tail[:, 2], tail[:, 3], clip,
                                       c.clip_range_vf, c.ent_coef, c.vf_coef,
-                                      self._ratio_cap(batch["sampler"]))
+                                      self._ratio_cap(batch["sampler"]), tail[:, 4])
                 if c.target_kl and float(stats[3]) > 1.5 * c.target_kl:
                     stop = True
                     break

@@ -93,7 +93,8 @@ def _backward(layers: list, hs: list[torch.Tensor], d: torch.Tensor, activation:
 def ppo_loss_grad(net: Any, obs: torch.Tensor, actions: torch.Tensor, old_logp: torch.Tensor,
                   adv: torch.Tensor, returns: torch.Tensor, old_values: torch.Tensor,
                   clip: float, clip_vf: float, ent_coef: float, vf_coef: float,
-                  ratio_cap: float = 0.0) -> list[torch.Tensor]:
+                  ratio_cap: float = 0.0, weight: torch.Tensor | None = None
+                  ) -> list[torch.Tensor]:
     """PPO's minibatch loss  L = L_clip - ent_coef H + vf_coef L_V  and its gradient, by hand.
 
     The gradient goes into the ``.grad`` of ``net``'s parameters (which must exist, e.g. the
@@ -136,8 +137,12 @@ def ppo_loss_grad(net: Any, obs: torch.Tensor, actions: torch.Tensor, old_logp: 
         capped = (adv < 0) & (ratio > ratio_cap)
         surr1 = torch.where(capped, adv * ratio_cap, surr1)
         live = live & ~capped
-    pg_loss = -torch.minimum(surr1, surr2).mean()
-    g = g * live  # d L_clip / d log pi
+    if weight is None:
+        pg_loss = -torch.minimum(surr1, surr2).mean()
+        g = g * live  # d L_clip / d log pi
+    else:
+        pg_loss = -(weight * torch.minimum(surr1, surr2)).mean()
+        g = g * live * weight
     if net.discrete:
         d_out = (p * -g.unsqueeze(1)).scatter_add_(1, index, g.unsqueeze(1))
         if ent_coef:

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 
 from sreinforce.algorithms.ppo import PPO
 from sreinforce.config import regressor_params
@@ -70,8 +71,6 @@ class SPPO(PPO):
         return {"argmax_agree": float(np.mean(fit.policy.probs(fit.held).argmax(1) == nn))}
 
     def _targets_all(self, X: np.ndarray) -> np.ndarray:
-        import torch
-
         with torch.no_grad():
             out = self.net.actor(torch.from_numpy(self.obs_norm.frozen()(X)))
             return torch.softmax(out, -1).double().numpy()
@@ -99,8 +98,19 @@ class SPPO(PPO):
         logp = (-0.5 * z * z - np.log(std)).sum(1) - 0.5 * LOG_2PI * self.n_out
         return (mean + std * z).astype(np.float32), logp
 
+    def _off_policy(self, net_logp: torch.Tensor, behaviour_logp: torch.Tensor
+                    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """'behaviour': log pi_sym is PPO's log pi_old; 'decoupled': log pi_old stays the
+        network's and each sample weighs min(pi_old / pi_sym, is_clip) (no cap: 0 = none)."""
+        c = self.config
+        if c.is_ratio == "behaviour":
+            return behaviour_logp, torch.ones_like(net_logp)
+        w = torch.exp(net_logp - behaviour_logp)
+        return net_logp, torch.clamp(w, max=c.is_clip) if c.is_clip else w
+
     def _ratio_cap(self, sampler: str) -> float:
-        return self.config.is_clip if sampler == "sym" else 0.0
+        c = self.config
+        return c.is_clip if sampler == "sym" and c.is_ratio == "behaviour" else 0.0
 
     def _after_update(self, update: int, batch: dict[str, Any]) -> None:
         c = self.config
