@@ -158,6 +158,23 @@ def test_resume_mid_episode_on_lunarlander_is_byte_identical(tmp_path):
     assert json.loads((cut / "summary.json").read_text())["steps"] == 1024
 
 
+def test_resume_with_observation_and_reward_normalisation_is_byte_identical(tmp_path):
+    """Acrobot's zoo row normalises both: the statistics travel in the checkpoint."""
+    small = dict(n_envs=2, n_steps=64, n_epochs=1, total_steps=512, checkpoint_every=1,
+                 eval_episodes=1)
+    ref, cut = tmp_path / "ref", tmp_path / "cut"
+    PPO.from_preset("ppo-acrobot", seed=1, **small).learn(out=ref, progress=False)
+    PPO.from_preset("ppo-acrobot", seed=1, **small).learn(256, out=cut, progress=False)
+    agent = PPO.resume(cut)
+    assert agent.ret_rms.count > 1 and agent.obs_norm.rms.count > 1
+    agent.learn(agent.remaining(), out=cut, progress=False)
+    for name in ("metrics.csv", "updates.csv"):
+        assert (ref / name).read_bytes() == (cut / name).read_bytes(), name
+    a = torch.load(ref / "model.pt", weights_only=True)
+    b = torch.load(cut / "model.pt", weights_only=True)
+    assert torch.equal(a["obs_rms"]["mean"], b["obs_rms"]["mean"])
+
+
 def test_replay_that_does_not_reproduce_the_state_is_a_user_error(tmp_path, capsys):
     out = tmp_path / "r"
     PPO.from_preset("ppo-lunarlander", seed=1, **LUNAR).learn(256, out=out, progress=False)

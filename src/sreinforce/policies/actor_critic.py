@@ -42,12 +42,14 @@ class RunningMeanStd:
         self.count = total
 
     def state(self) -> dict[str, torch.Tensor]:
-        return {"mean": torch.from_numpy(self.mean.copy()),
-                "var": torch.from_numpy(self.var.copy()),
+        # np.array: a 0-d statistic (the return normaliser's) is a numpy scalar after update
+        return {"mean": torch.from_numpy(np.array(self.mean, dtype=np.float64)),
+                "var": torch.from_numpy(np.array(self.var, dtype=np.float64)),
                 "count": torch.tensor(self.count, dtype=torch.float64)}
 
     def load(self, state: dict[str, torch.Tensor]) -> None:
-        self.mean, self.var = state["mean"].numpy().copy(), state["var"].numpy().copy()
+        self.mean = np.array(state["mean"].numpy(), dtype=np.float64)
+        self.var = np.array(state["var"].numpy(), dtype=np.float64)
         self.count = float(state["count"])
 
 
