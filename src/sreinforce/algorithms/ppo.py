@@ -24,6 +24,8 @@ from __future__ import annotations
 import math
 import os
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +33,7 @@ import numpy as np
 import torch
 
 from sreinforce import __version__
+from sreinforce.algorithms.callbacks import StopOnSigint
 from sreinforce.algorithms.optim import FlatAdam
 from sreinforce.algorithms.ppo_losses import (
     bootstrap_truncated,
@@ -301,11 +304,13 @@ class PPO:
 
     # --- training ------------------------------------------------------------------------
     def learn(self, total_steps: int | None = None, out: str | Path | None = None,
-              progress: bool = True, force: bool = False) -> PPO:
+              progress: bool = True, force: bool = False, callback: Any = None) -> PPO:
         """Train ``total_steps`` more env steps (default: the config's), rounded up to whole
         rollouts; write a run directory to ``out`` (checkpoints every ``checkpoint_every``
         updates). Calling it again continues (SB3's ``reset_num_timesteps=False``)."""
         c = self.config
+        if callback:
+            raise UserError("callbacks (--eval-freq) are not supported by PPO runs yet")
         n = c.total_steps if total_steps is None else int(total_steps)
         if n <= 0:
             raise UserError(f"total_steps must be > 0, got {n}")
@@ -321,9 +326,7 @@ class PPO:
         start = time.perf_counter()
         first, last = self.update + 1, self.update + updates
         try:
-            from sreinforce.algorithms.base import _StopOnSigint
-
-            with _StopOnSigint(out_dir) as sigint:
+            with _sigint_guard(out_dir) as sigint:
                 self._start_envs()
                 for update in range(first, last + 1):
                     t0 = time.perf_counter()
@@ -352,7 +355,7 @@ class PPO:
                         tail = self.returns[-FINAL_WINDOW:]
                         print(f"update {update}/{last} steps {self.steps} avg{FINAL_WINDOW} "
                               f"{np.mean(tail) if tail else float('nan'):.2f}", flush=True)
-                    if sigint.stop:
+                    if sigint is not None and sigint.stop:
                         self.checkpoint(out_dir, logs)
                         raise Interrupted(f"interrupted after update {update}; resume with: "
                                           f"sreinforce train --resume {out_dir}")
@@ -429,7 +432,7 @@ class PPO:
         return evaluate(self.env, policy or self.policy("nn"), n, greedy,
                         seed=self.config.seed if seed is None else seed)
 
-    def _targets(self, X: np.ndarray) -> np.ndarray:
+    def teacher_targets(self, X: np.ndarray) -> np.ndarray:
         """pi_theta(k|s) (discrete, the fitted outputs) or mu(s) for raw states ``X``."""
         with torch.no_grad():
             out = self.net.actor(torch.from_numpy(self.obs_norm.frozen()(X)))
@@ -510,16 +513,17 @@ class PPO:
 
     @classmethod
     def load(cls, run_dir: str | Path) -> PPO:
-        """Load a run directory: config, networks, normaliser statistics, optimizer, counters."""
-        from sreinforce.algorithms import registry
-        from sreinforce.algorithms.base import load_config, read_checkpoint
+        """Load a run directory of this algorithm: config, networks, normaliser statistics,
+        optimizer, counters (``sreinforce.algorithms.load`` picks the class from the config)."""
+        from sreinforce.algorithms.rundir import RunDir, load_config
 
         run_dir = Path(run_dir)
         config = load_config(run_dir)
-        if cls.algo != config.algo:
-            cls = registry()[config.algo]
+        if config.algo != cls.algo:
+            raise UserError(f"'{run_dir}' holds a {config.algo} run, not {cls.algo}: load it "
+                            "with sreinforce.algorithms.load")
         agent = cls(config=config)
-        state = read_checkpoint(run_dir)
+        state = RunDir(run_dir).read_checkpoint()
         try:
             if state is not None:
                 agent._restore(state)
@@ -542,14 +546,17 @@ class PPO:
         return None
 
     @classmethod
-    def resume(cls, run_dir: str | Path, total_steps: int | None = None,
-               episodes: int | None = None) -> PPO:
+    def resume(cls, run_dir: str | Path, episodes: int | None = None,
+               total_steps: int | None = None) -> PPO:
         """Load the last checkpoint and cut the logs back to it; ``total_steps`` may extend
-        the run. Then ``learn(agent.remaining(), out=run_dir)`` continues where it stopped."""
-        from sreinforce.algorithms.base import read_checkpoint
+        the run (``episodes`` is REINFORCE's and refused). Then
+        ``learn(agent.remaining(), out=run_dir)`` continues where it stopped."""
+        if episodes is not None:
+            raise UserError("a PPO run is extended with --total-steps, not --episodes")
+        from sreinforce.algorithms.rundir import RunDir
 
         run_dir = Path(run_dir)
-        state = read_checkpoint(run_dir)
+        state = RunDir(run_dir).read_checkpoint()
         if state is None:
             raise UserError(f"'{run_dir}' has no checkpoint to resume from")
         agent = cls.load(run_dir)
@@ -577,3 +584,13 @@ class PPO:
             self._vec.close()
             self._vec = None
 
+
+@contextmanager
+def _sigint_guard(out_dir: Path | None) -> Iterator[StopOnSigint | None]:
+    """While training into a run directory, Ctrl-C sets ``stop`` (checked at update ends)."""
+    guard = StopOnSigint(out_dir) if out_dir is not None else None
+    try:
+        yield guard
+    finally:
+        if guard is not None:
+            guard.close()

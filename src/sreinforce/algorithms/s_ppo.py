@@ -49,7 +49,8 @@ class SPPO(PPO):
         fast = c.sr_budget == "fast"
         self.distiller = Distiller(
             self.schedule, self.output_names, lambda warm: regressor_params(c, warm and fast),
-            c.seed, self._make_symbolic, self._targets, window=self.window, warm_start=fast,
+            c.seed, self._make_symbolic, self.teacher_targets, window=self.window,
+            warm_start=fast,
             sync=c.sr_sync, metrics=self._agreement if self.discrete else None,
             metric_columns=("argmax_agree",) if self.discrete else (), clock="update")
         self.is_rollouts = 0
