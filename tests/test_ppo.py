@@ -120,6 +120,10 @@ def test_ppo_learns_cartpole_and_is_deterministic(tmp_path):
     agent = PPO.load(tmp_path / "a")
     assert agent.evaluate(10, greedy=True) == s["nn_eval_greedy"]
     assert agent.predict(np.zeros(4, dtype=np.float32)) in (0, 1)
+    gif = tmp_path / "nn.gif"
+    assert main(["play", str(tmp_path / "a"), "--policy", "nn", "--greedy", "--every", "100",
+                 "--gif", str(gif)]) == 0
+    assert gif.stat().st_size > 0
 
 
 @pytest.mark.parametrize("argv, needle", [

@@ -81,7 +81,7 @@ class PPO:
             config = Config(**{**PPO_DEFAULTS, "env": env, "seed": seed, **kwargs})
         self.config = c = config.replace(algo=self.algo).validate()
         torch.set_num_threads(c.torch_threads)
-        self.env = self._make_env()
+        self.env = self.make_env()
         self.space = s = space_info(self.env)
         self.discrete, self.n_out = s.discrete, s.n
         self.output_names = (output_names(True, self.n_out, c.discrete_outputs) if self.discrete
@@ -109,7 +109,8 @@ class PPO:
     def from_preset(cls, name: str, **overrides: Any) -> PPO:
         return cls(config=from_preset(name, algo=cls.algo, **overrides))
 
-    def _make_env(self, render_mode: str | None = None):
+    def make_env(self, render_mode: str | None = None):
+        """A fresh env of this run's config (id, kwargs, step limit), as ``Agent.make_env``."""
         c = self.config
         kwargs = dict(c.env_kwargs)
         if c.max_episode_steps:
@@ -156,7 +157,7 @@ class PPO:
         c = self.config
         if self._vec is not None:
             return
-        self._vec = VecEnv(self._make_env, c.n_envs, c.seed, c.vector_env)
+        self._vec = VecEnv(self.make_env, c.n_envs, c.seed, c.vector_env)
         if self._vec_state is not None:
             self._vec.replay(self._vec_state)
             self._vec_state = None
