@@ -48,10 +48,16 @@ def test_clipped_surrogate_gradient_sign(adv, log_ratio, sign):
     assert float(frac) == (1.0 if abs(np.exp(log_ratio) - 1) > 0.2 else 0.0)
 
 
-def _autograd_grads(net, obs, act, old, adv, ret, val, clip, clip_vf, ent_coef, vf_coef):
+def _autograd_grads(net, obs, act, old, adv, ret, val, clip, clip_vf, ent_coef, vf_coef,
+                    weight=None):
     net.zero_grad()
     logp, ent = net.log_prob_entropy(obs, act)
-    pg, _, _ = clipped_surrogate(logp, old, adv, clip)
+    if weight is None:
+        pg, _, _ = clipped_surrogate(logp, old, adv, clip)
+    else:  # a per-sample IS weight on the surrogate
+        ratio = torch.exp(logp - old)
+        pg = -(weight * torch.min(adv * ratio,
+                                  adv * torch.clamp(ratio, 1 - clip, 1 + clip))).mean()
     v = net.value(obs)
     if clip_vf:
         v = val + torch.clamp(v - val, -clip_vf, clip_vf)
@@ -73,14 +79,16 @@ def test_hand_written_gradient_equals_autograd(head, clip_vf):
     old = (net.log_prob_entropy(obs, act)[0] + 0.3 * torch.randn(b)).detach()
     adv, ret, val = torch.randn(b), torch.randn(b), torch.randn(b)
     args = (obs, act, old, adv, ret, val, 0.2, clip_vf, 0.01, 0.5)
-    expected = _autograd_grads(net, *args)
     opt = FlatAdam([p for p in net.parameters() if p.requires_grad], lr=1e-3)
-    opt.zero_grad()
-    stats = ppo_loss_grad(net, *args)
-    got = [p.grad for p in net.parameters() if p.requires_grad]
-    for e, g in zip(expected, got, strict=True):
-        torch.testing.assert_close(g, e, rtol=1e-4, atol=1e-6)
-    assert float(stats[2]) > 0  # entropy
+    weight = torch.rand(b) * 2
+    for kw in ({}, {"weight": weight}):
+        expected = _autograd_grads(net, *args, **kw)
+        opt.zero_grad()
+        stats = ppo_loss_grad(net, *args, **kw)
+        got = [p.grad for p in net.parameters() if p.requires_grad]
+        for e, g in zip(expected, got, strict=True):
+            torch.testing.assert_close(g, e, rtol=1e-4, atol=1e-6)
+        assert float(stats[2]) > 0  # entropy
 
 
 def test_running_mean_std_matches_numpy_over_batches():
@@ -112,6 +120,14 @@ def test_ppo_learns_cartpole_and_is_deterministic(tmp_path):
     agent = PPO.load(tmp_path / "a")
     assert agent.evaluate(10, greedy=True) == s["nn_eval_greedy"]
     assert agent.predict(np.zeros(4, dtype=np.float32)) in (0, 1)
+    gif = tmp_path / "nn.gif"
+    assert main(["play", str(tmp_path / "a"), "--policy", "nn", "--greedy", "--every", "100",
+                 "--gif", str(gif)]) == 0
+    assert gif.stat().st_size > 0
+    # offline distillation of the PPO network: formulas on raw observations
+    assert main(["distill", str(tmp_path / "a"), "--episodes", "2"]) == 0
+    report = json.loads((tmp_path / "a" / "distill.json").read_text())
+    assert report["fits"][0]["output"] == "pi(a0)" and report["fits"][0]["r2_train"] > 0.5
 
 
 @pytest.mark.parametrize("argv, needle", [
@@ -148,6 +164,23 @@ def test_resume_mid_episode_on_lunarlander_is_byte_identical(tmp_path):
     a, b = torch.load(ref / "model.pt"), torch.load(cut / "model.pt")
     assert all(torch.equal(a["net"][k], b["net"][k]) for k in a["net"])
     assert json.loads((cut / "summary.json").read_text())["steps"] == 1024
+
+
+def test_resume_with_observation_and_reward_normalisation_is_byte_identical(tmp_path):
+    """Acrobot's zoo row normalises both: the statistics travel in the checkpoint."""
+    small = dict(n_envs=2, n_steps=64, n_epochs=1, total_steps=512, checkpoint_every=1,
+                 eval_episodes=1)
+    ref, cut = tmp_path / "ref", tmp_path / "cut"
+    PPO.from_preset("ppo-acrobot", seed=1, **small).learn(out=ref, progress=False)
+    PPO.from_preset("ppo-acrobot", seed=1, **small).learn(256, out=cut, progress=False)
+    agent = PPO.resume(cut)
+    assert agent.ret_rms.count > 1 and agent.obs_norm.rms.count > 1
+    agent.learn(agent.remaining(), out=cut, progress=False)
+    for name in ("metrics.csv", "updates.csv"):
+        assert (ref / name).read_bytes() == (cut / name).read_bytes(), name
+    a = torch.load(ref / "model.pt", weights_only=True)
+    b = torch.load(cut / "model.pt", weights_only=True)
+    assert torch.equal(a["obs_rms"]["mean"], b["obs_rms"]["mean"])
 
 
 def test_replay_that_does_not_reproduce_the_state_is_a_user_error(tmp_path, capsys):

@@ -168,7 +168,7 @@ def _callbacks(args: argparse.Namespace) -> list:
 
 
 def cmd_resume(args: argparse.Namespace) -> int:
-    from sreinforce.algorithms import agent_class, resume
+    from sreinforce.algorithms import resume
     from sreinforce.algorithms.rundir import load_config
     from sreinforce.runio import write_json
 
@@ -188,11 +188,8 @@ def cmd_resume(args: argparse.Namespace) -> int:
     if config.algo not in PPO_ALGOS and "total_steps" in vars(args):
         raise UserError(f"--total-steps is a PPO setting, but this run's algo is {config.algo}")
     callbacks = _callbacks(args)
-    if config.algo in PPO_ALGOS:  # PPO runs extend by --total-steps
-        agent = agent_class(config.algo).resume(run_dir,
-                                                total_steps=vars(args).get("total_steps"))
-    else:
-        agent = resume(run_dir, episodes=vars(args).get("episodes"))
+    agent = resume(run_dir, episodes=vars(args).get("episodes"),
+                   total_steps=vars(args).get("total_steps"))
     if agent.remaining() > 0:
         agent.learn(agent.remaining(), out=run_dir, progress=not args.quiet,
                     **_callback_kwargs(config, callbacks))

@@ -1,5 +1,5 @@
-"""Training algorithms: REINFORCE (baseline), S-REINFORCE (Algorithm 1 of the paper), PPO
-and S-PPO (PPO + the Distiller).
+"""Training algorithms: REINFORCE (baseline), S-REINFORCE (Algorithm 1 of the paper), PPO and
+S-PPO (docs/ppo.md).
 
 :func:`registry` maps an algo name to its agent class; :func:`load` and :func:`resume` open a
 run directory with the class its config.json names. A new algorithm is a module here with an
@@ -39,8 +39,13 @@ def load(run_dir: str | Path) -> Any:
     return agent_class(load_config(run_dir).algo).load(run_dir)
 
 
-def resume(run_dir: str | Path, episodes: int | None = None) -> Any:
-    """``load`` at the last checkpoint with the logs cut back to it (``Agent.resume``)."""
+def resume(run_dir: str | Path, episodes: int | None = None,
+           total_steps: int | None = None) -> Any:
+    """``load`` at the last checkpoint with the logs cut back to it (``Agent.resume``);
+    ``episodes`` may extend an episode-counted run, ``total_steps`` a PPO run."""
     from sreinforce.algorithms.rundir import load_config
 
-    return agent_class(load_config(run_dir).algo).resume(run_dir, episodes)
+    cls = agent_class(load_config(run_dir).algo)
+    if total_steps is not None:
+        return cls.resume(run_dir, total_steps=total_steps)
+    return cls.resume(run_dir, episodes)

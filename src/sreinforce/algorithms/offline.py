@@ -33,8 +33,11 @@ def distill(agent: Any, episodes: int = 20, max_rows: int = 2000) -> tuple[Symbo
     rng = np.random.default_rng([c.seed, DISTILL_SEED_BASE])
     if len(X) > max_rows:
         X = X[np.sort(rng.choice(len(X), max_rows, replace=False))]
-    names = fitted_outputs(agent.space, c)
-    Y = policy_targets(agent.net, agent.space, len(names), X)
+    if hasattr(agent, "teacher_targets"):  # PPO: raw states through its normaliser, Box: mu
+        names, Y = agent.output_names, agent.teacher_targets(X)
+    else:
+        names = fitted_outputs(agent.space, c)
+        Y = policy_targets(agent.net, agent.space, len(names), X)
     exprs, fits = {}, []
     for k, name in enumerate(names):
         result = fit_one({"X": X, "y": Y[:, k], "seed": sr_seed(c.seed, 0, k),

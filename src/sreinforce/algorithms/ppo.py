@@ -21,13 +21,12 @@ unfinished episode (replayed on resume, vec_env.py).
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 import time
 from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -83,7 +82,7 @@ class PPO:
             config = Config(**{**PPO_DEFAULTS, "env": env, "seed": seed, **kwargs})
         self.config = c = config.replace(algo=self.algo).validate()
         torch.set_num_threads(c.torch_threads)
-        self.env = self._make_env()
+        self.env = self.make_env()
         self.space = s = space_info(self.env)
         self.discrete, self.n_out = s.discrete, s.n
         self.output_names = (output_names(True, self.n_out, c.discrete_outputs) if self.discrete
@@ -111,7 +110,8 @@ class PPO:
     def from_preset(cls, name: str, **overrides: Any) -> PPO:
         return cls(config=from_preset(name, algo=cls.algo, **overrides))
 
-    def _make_env(self, render_mode: str | None = None):
+    def make_env(self, render_mode: str | None = None):
+        """A fresh env of this run's config (id, kwargs, step limit), as ``Agent.make_env``."""
         c = self.config
         kwargs = dict(c.env_kwargs)
         if c.max_episode_steps:
@@ -140,6 +140,12 @@ class PPO:
         """Actions for one vector step and, for a formula rollout, their log-probabilities."""
         return self._policy.step(obs_n, rng), None
 
+    def _off_policy(self, net_logp: torch.Tensor, behaviour_logp: torch.Tensor
+                    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """(log pi_old for the ratio, per-sample weight) of a rollout another policy
+        collected (S-PPO's formula rollouts)."""
+        return behaviour_logp, torch.ones_like(net_logp)
+
     def _ratio_cap(self, sampler: str) -> float:
         """Dual-clip cap of the ratio where A < 0 (S-PPO's formula rollouts); 0 = none."""
         return 0.0
@@ -152,7 +158,7 @@ class PPO:
         c = self.config
         if self._vec is not None:
             return
-        self._vec = VecEnv(self._make_env, c.n_envs, c.seed, c.vector_env)
+        self._vec = VecEnv(self.make_env, c.n_envs, c.seed, c.vector_env)
         if self._vec_state is not None:
             self._vec.replay(self._vec_state)
             self._vec_state = None
@@ -220,10 +226,11 @@ class PPO:
             v_all = self.net.value(torch.cat([flat, torch.from_numpy(np.concatenate(extra))]))
             v_all = v_all.double().numpy()
             actions_t = torch.from_numpy(act_buf.reshape(t_max * n, *act_shape))
-            if behav is None:
-                old_logp = self.net.log_prob_entropy(flat, actions_t)[0]
-            else:
-                old_logp = torch.from_numpy(behav.reshape(-1)).float()
+            old_logp = self.net.log_prob_entropy(flat, actions_t)[0]
+            weight = torch.ones(t_max * n)
+            if behav is not None:
+                old_logp, weight = self._off_policy(old_logp,
+                                                    torch.from_numpy(behav.reshape(-1)).float())
         values = v_all[:t_max * n].reshape(t_max, n)
         last_values = v_all[t_max * n:t_max * n + n]
         rewards = bootstrap_truncated(rew_buf, truncated_at, v_all[t_max * n + n:], gamma)
@@ -232,7 +239,8 @@ class PPO:
         self.time_split["env"] += env_seconds
         self.time_split["inference"] += rollout_seconds - env_seconds
         return {"obs": flat, "raw": raw_buf.reshape(t_max * n, obs_dim), "actions": actions_t,
-                "old_logp": old_logp, "values": values.reshape(-1), "adv": adv.reshape(-1),
+                "old_logp": old_logp, "weight": weight, "values": values.reshape(-1),
+                "adv": adv.reshape(-1),
                 "returns": ret.reshape(-1), "rows": rows, "sampler": sampler,
                 "env_seconds": env_seconds, "inference_seconds": rollout_seconds - env_seconds}
 
@@ -250,11 +258,13 @@ class PPO:
         self.optimizer.param_groups[0]["lr"] = lr
         obs, actions, old_logp = batch["obs"], batch["actions"], batch["old_logp"]
         size, d_obs = obs.shape
-        # one table, one gather per minibatch: obs | actions | old logp | adv | return | value
+        # one table, one gather per minibatch:
+        # obs | actions | old logp | adv | return | value | IS weight
         cols = [obs, actions.float().reshape(size, -1), old_logp.view(-1, 1)] + [
-            torch.from_numpy(batch[k]).float().view(-1, 1) for k in ("adv", "returns", "values")]
+            torch.from_numpy(batch[k]).float().view(-1, 1) for k in ("adv", "returns", "values")
+        ] + [batch["weight"].view(-1, 1)]
         table = torch.cat(cols, dim=1)
-        d_act = table.shape[1] - d_obs - 4
+        d_act = table.shape[1] - d_obs - 5
         mb = min(c.batch_size, size)
         rng = np.random.default_rng([c.seed, update, 12])
         sums = torch.zeros(5)
@@ -272,7 +282,7 @@ class PPO:
                 stats = ppo_loss_grad(self.net, o, a_.squeeze(1) if self.discrete else a_,
                                       tail[:, 0], adv, tail[:, 2], tail[:, 3], clip,
                                       c.clip_range_vf, c.ent_coef, c.vf_coef,
-                                      self._ratio_cap(batch["sampler"]))
+                                      self._ratio_cap(batch["sampler"]), tail[:, 4])
                 if c.target_kl and float(stats[3]) > 1.5 * c.target_kl:
                     stop = True
                     break
@@ -296,11 +306,13 @@ class PPO:
 
     # --- training ------------------------------------------------------------------------
     def learn(self, total_steps: int | None = None, out: str | Path | None = None,
-              progress: bool = True, force: bool = False) -> PPO:
+              progress: bool = True, force: bool = False, callback: Any = None) -> PPO:
         """Train ``total_steps`` more env steps (default: the config's), rounded up to whole
         rollouts; write a run directory to ``out`` (checkpoints every ``checkpoint_every``
         updates). Calling it again continues (SB3's ``reset_num_timesteps=False``)."""
         c = self.config
+        if callback:
+            raise UserError("callbacks (--eval-freq) are not supported by PPO runs yet")
         n = c.total_steps if total_steps is None else int(total_steps)
         if n <= 0:
             raise UserError(f"total_steps must be > 0, got {n}")
@@ -316,7 +328,7 @@ class PPO:
         start = time.perf_counter()
         first, last = self.update + 1, self.update + updates
         try:
-            with _stop_on_sigint(out_dir) as sigint:
+            with _sigint_guard(out_dir) as sigint:
                 self._start_envs()
                 for update in range(first, last + 1):
                     t0 = time.perf_counter()
@@ -345,7 +357,7 @@ class PPO:
                         tail = self.returns[-FINAL_WINDOW:]
                         print(f"update {update}/{last} steps {self.steps} avg{FINAL_WINDOW} "
                               f"{np.mean(tail) if tail else float('nan'):.2f}", flush=True)
-                    if sigint.stop:
+                    if sigint is not None and sigint.stop:
                         self.checkpoint(out_dir, logs)
                         raise Interrupted(f"interrupted after update {update}; resume with: "
                                           f"sreinforce train --resume {out_dir}")
@@ -422,7 +434,7 @@ class PPO:
         return evaluate(self.env, policy or self.policy("nn"), n, greedy,
                         seed=self.config.seed if seed is None else seed)
 
-    def _targets(self, X: np.ndarray) -> np.ndarray:
+    def teacher_targets(self, X: np.ndarray) -> np.ndarray:
         """pi_theta(k|s) (discrete, the fitted outputs) or mu(s) for raw states ``X``."""
         with torch.no_grad():
             out = self.net.actor(torch.from_numpy(self.obs_norm.frozen()(X)))
@@ -503,10 +515,13 @@ class PPO:
 
     @classmethod
     def load(cls, run_dir: str | Path) -> PPO:
-        """Load a run directory: config, networks, normaliser statistics, optimizer, counters."""
+        """Load a run directory of this algorithm: config, networks, normaliser statistics,
+        optimizer, counters (``sreinforce.algorithms.load`` picks the class from the config)."""
+        from sreinforce.algorithms.rundir import load_config
+
         run_dir = Path(run_dir)
-        config = RunDir(run_dir).read_config()
-        if cls.algo != config.algo:
+        config = load_config(run_dir)
+        if config.algo != cls.algo:
             raise UserError(f"'{run_dir}' holds a {config.algo} run, not {cls.algo}: load it "
                             "with sreinforce.algorithms.load")
         agent = cls(config=config)
@@ -533,10 +548,14 @@ class PPO:
         return None
 
     @classmethod
-    def resume(cls, run_dir: str | Path, total_steps: int | None = None,
-               episodes: int | None = None) -> PPO:
+    def resume(cls, run_dir: str | Path, episodes: int | None = None,
+               total_steps: int | None = None) -> PPO:
         """Load the last checkpoint and cut the logs back to it; ``total_steps`` may extend
-        the run. Then ``learn(agent.remaining(), out=run_dir)`` continues where it stopped."""
+        the run (``episodes`` is REINFORCE's and refused). Then
+        ``learn(agent.remaining(), out=run_dir)`` continues where it stopped."""
+        if episodes is not None:
+            raise UserError("a PPO run is extended with --total-steps, not --episodes")
+
         run_dir = Path(run_dir)
         state = RunDir(run_dir).read_checkpoint()
         if state is None:
@@ -567,15 +586,12 @@ class PPO:
             self._vec = None
 
 
-@contextlib.contextmanager
-def _stop_on_sigint(out_dir: Path | None) -> Iterator[Any]:
-    """Ctrl-C sets ``.stop`` while training into a run directory (the update finishes, then
-    the loop checkpoints); nothing changes without one."""
-    if out_dir is None:
-        yield SimpleNamespace(stop=False)
-        return
-    sigint = StopOnSigint(out_dir)
+@contextmanager
+def _sigint_guard(out_dir: Path | None) -> Iterator[StopOnSigint | None]:
+    """While training into a run directory, Ctrl-C sets ``stop`` (checked at update ends)."""
+    guard = StopOnSigint(out_dir) if out_dir is not None else None
     try:
-        yield sigint
+        yield guard
     finally:
-        sigint.close()
+        if guard is not None:
+            guard.close()
