@@ -38,7 +38,7 @@ def runs() -> list[dict]:
             continue
         s = read_json(d / "summary.json")
         c = read_json(d / "config.json")["config"]
-        flags = d.name.split("-")[0]
+        flags = d.name.split("-")[0]  # recipe, defaults or probe
         run = {"algo": s["algo"], "seed": c["seed"], "flags": flags, "dir": str(d),
                "seconds": s["finetune_seconds"], "total_seconds": s["total_seconds"],
                "wall_seconds": wall.get(d.name), "before": s["before"], "after": s["after"],
@@ -135,11 +135,17 @@ def tables(data: dict) -> list[str]:
 
 
 def main() -> None:
-    rs = runs()
+    found = runs()
+    rs = [r for r in found if r["flags"] in ("recipe", "defaults")]
     if not rs:
         sys.exit("no finished runs under results/release/seeds")
     pretrained = next(r["before"] for r in sorted(rs, key=lambda r: (r["seed"], r["algo"])))
-    data = {"runs": rs, "references": {"pretrained": pretrained, "corpus": corpus_reference()}}
+    cached = R / "corpus_reference.json"  # the corpus row does not depend on the runs
+    if not cached.exists():
+        cached.write_text(json.dumps(corpus_reference(), indent=1, sort_keys=True) + "\n")
+    corpus = json.loads(cached.read_text())
+    data = {"runs": rs, "references": {"pretrained": pretrained, "corpus": corpus},
+            "probes": [r for r in found if r["flags"] not in ("recipe", "defaults")]}
     (R / "summary.json").write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
     for f in ("recipe", "defaults"):
         curves = {f"{r['algo']} seed {r['seed']}": read_csv(Path(r["dir"]) / "iterations.csv")
