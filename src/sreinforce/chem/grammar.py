@@ -142,7 +142,7 @@ class GrammarTracker:
     def _add_atom(self, element: str, aromatic: bool, valence: float, hydrogens: int = 0
                   ) -> None:
         if aromatic and element in ("C", "N") and not hydrogens:
-            valence -= 1  # one electron (C) or its lone pair's partner (N) goes to the ring
+            valence -= 1  # the pi bond of the aromatic ring
         atom = _Atom(element, aromatic, float(hydrogens), float(valence), self.atoms)
         if self.current is not None:
             self._bond(self.current, atom, self.pending)
