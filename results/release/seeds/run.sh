@@ -3,8 +3,9 @@
 # repository root, code of commit 39ea43f (copied aside, so later commits did not reach the
 # runs). Monitoring with 200 molecules per iteration (its random stream is not the
 # training's), 10,000 molecules per before/after evaluation; nice 10, one torch thread each,
-# on the 2 shared cores. As run: the recipe pair of seed 0 first, the recipe runs of seeds 1
-# and 2 started ~10 min later beside it, the 6 defaults runs when the seed-0 pair ended.
+# on the 2 shared cores. As run (report.md): `run.sh recipe 0`, ~10 min later `run.sh recipe 1 2`
+# beside it, then `run.sh defaults 0 1 2`, stopped unfinished at the deadline (not committed),
+# and the probe: the seed-0 ReLeaSE recipe with --scaffold-bucket 25 into probe-bucket25-release-0.
 R=results/release/seeds
 T="--baseline mean --max-tries 1 --gamma 1 --kl-coef 0.6 --repeat-limit 2 --lr 2e-3 --anneal-lr"
 M="--n-to-generate 200"
