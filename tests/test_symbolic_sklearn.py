@@ -26,7 +26,8 @@ def test_check_estimator_passes(backend):
     budget = {"operon": (200, 10), "gplearn": (40, 2)}[backend]
     results = check_estimator(SymbolicRegressor(backend=backend, population_size=budget[0],
                                                 generations=budget[1], tournament_size=5),
-                              on_fail=None, expected_failed_checks=EXPECTED_FAILURES[backend])
+                              on_fail=None, on_skip=None,
+                              expected_failed_checks=EXPECTED_FAILURES[backend])
     failed = [(r["check_name"], str(r["exception"])[:200]) for r in results
               if r["status"] == "failed"]
     assert failed == []
