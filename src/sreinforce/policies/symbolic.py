@@ -14,6 +14,10 @@ Rules (stated once here and in docs/choices.md):
 - Continuous: one formula for mu and one for sigma per action dimension, in the order
   mu(a0), sigma(a0), mu(a1), sigma(a1), ...; sigma = max(std_floor, formula) (the paper's
   ``max(0.01, .)``). With only the mu formulas (``from_formulas``), sigma = std_floor.
+- ``semantics='protected'`` (default): formulas use the protected operators of
+  `symbolic.functions`. ``semantics='dsp'`` (DSP's deployment rules, to score published
+  formulas as their authors ran them): unprotected ``div``/``log``/..., a NaN output becomes 0,
+  then actions are clipped to the bounds. Recorded in policy.json.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ import numpy as np
 from sreinforce.errors import UserError
 from sreinforce.policies.sampling import sample_categorical, sample_gaussian
 from sreinforce.symbolic.expression import Expression
+from sreinforce.symbolic.functions import SEMANTICS
 
 POLICY_FORMAT_VERSION = 1
 
@@ -43,7 +48,10 @@ class SymbolicPolicy:
     def __init__(self, expressions: dict[str, Expression], discrete: bool, n: int,
                  outputs: str = "remainder", prob_rule: str = "clip", prob_eps: float = 1e-3,
                  std_floor: float = 0.01, low: list[float] | None = None,
-                 high: list[float] | None = None) -> None:
+                 high: list[float] | None = None, semantics: str = "protected") -> None:
+        if semantics not in SEMANTICS:
+            raise ValueError(f"unknown semantics {semantics!r}; valid: {', '.join(SEMANTICS)}")
+        self.semantics = semantics
         self.discrete, self.n, self.outputs = discrete, int(n), outputs
         self.prob_rule, self.prob_eps, self.std_floor = prob_rule, prob_eps, std_floor
         self.low = np.asarray(low if low is not None else [-1.0] * n, dtype=np.float64)
@@ -55,6 +63,7 @@ class SymbolicPolicy:
         self.expressions = dict(expressions)
         self._funcs = [e.evaluate for e in self.expressions.values()]
         self._scalars = [e.scalar() for e in self.expressions.values()]
+        self._rng = np.random.default_rng(0)  # predict(deterministic=False) only
 
     # --- construction -------------------------------------------------------------------
     @classmethod
@@ -94,7 +103,9 @@ class SymbolicPolicy:
     def raw(self, obs: np.ndarray) -> np.ndarray:
         """Formula values, shape (n_states, n_formulas)."""
         x = np.atleast_2d(np.asarray(obs, dtype=np.float64))
-        return np.stack([np.broadcast_to(f(x), (x.shape[0],)) for f in self._funcs], axis=1)
+        out = np.stack([np.broadcast_to(f(x, self.semantics), (x.shape[0],))
+                        for f in self._funcs], axis=1)
+        return np.where(np.isnan(out), 0.0, out) if self.semantics == "dsp" else out
 
     def probs(self, obs: np.ndarray) -> np.ndarray:
         """Action probabilities, (K,) for one observation or (n, K) for a batch."""
@@ -146,6 +157,8 @@ class SymbolicPolicy:
 
     def _one(self, obs: np.ndarray) -> np.ndarray:
         """Raw formula values for one observation, via the compiled scalar functions."""
+        if self.semantics != "protected":
+            return self.raw(obs)
         x = np.asarray(obs, dtype=np.float64).tolist()
         return np.array([[f(x) for f in self._scalars]])
 
@@ -163,6 +176,31 @@ class SymbolicPolicy:
         if self.discrete:
             return int(np.argmax(self.normalise(self._one(obs))[0]))
         return self._gaussian_from_raw(self._one(obs))[0][0]
+
+    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
+                deterministic: bool = False) -> tuple[np.ndarray, None]:
+        """SB3's ``predict`` on a batch (n, d) or one observation (d,): (actions, None).
+
+        Box actions are clipped to the bounds (as a deployed controller); sampling uses the
+        policy's own generator (seeded 0 at construction). ``state``/``episode_start`` are
+        accepted for SB3's interface and ignored: a formula has no memory."""
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        raw = self.raw(obs)
+        if self.discrete:
+            p = self.normalise(raw)
+            if deterministic:
+                actions = np.argmax(p, axis=1)
+            else:
+                c = np.cumsum(p, axis=1)
+                u = self._rng.random(len(p))[:, None] * c[:, -1:]
+                actions = np.minimum((c <= u).sum(axis=1), self.n - 1)
+        else:
+            mean, std = self._gaussian_from_raw(raw)
+            actions = mean if deterministic else mean + std * self._rng.standard_normal(
+                mean.shape)
+            actions = np.clip(actions, self.low, self.high)
+        return (actions[0] if single else actions), None
 
     # --- exports ----------------------------------------------------------------------------
     def __str__(self) -> str:
@@ -185,6 +223,7 @@ class SymbolicPolicy:
         return {"format_version": POLICY_FORMAT_VERSION, "discrete": self.discrete, "n": self.n,
                 "outputs": self.outputs, "prob_rule": self.prob_rule, "prob_eps": self.prob_eps,
                 "std_floor": self.std_floor, "low": self.low.tolist(), "high": self.high.tolist(),
+                "semantics": self.semantics,
                 "expressions": {k: e.to_json() for k, e in self.expressions.items()}}
 
     @classmethod
@@ -201,10 +240,14 @@ class SymbolicPolicy:
         exprs = {k: Expression.from_json(stored[k]) for k in order}
         return cls(exprs, data["discrete"], data["n"], outputs=data["outputs"],
                    prob_rule=data["prob_rule"], prob_eps=data["prob_eps"],
-                   std_floor=data["std_floor"], low=data["low"], high=data["high"])
+                   std_floor=data["std_floor"], low=data["low"], high=data["high"],
+                   semantics=_semantics(data))
 
     def python(self) -> str:
         """Source of a standalone module (numpy only) defining ``probs(obs)`` / ``act(obs)``."""
+        if self.semantics != "protected":
+            raise UserError("the python export writes protected semantics only; this policy "
+                            f"uses '{self.semantics}' (export it as JSON)")
         parts, names = [], []
         for i, expr in enumerate(self.expressions.values()):
             src = expr.python(name=f"_f{i}")
@@ -218,6 +261,14 @@ class SymbolicPolicy:
                   f"HIGH = np.array({self.high.tolist()!r})\n\n")
         body = f"FORMULAS = [{', '.join(names)}]\n" + _MODULE_TAIL
         return header + "\n\n".join(parts) + "\n\n" + body
+
+
+def _semantics(data: dict[str, Any]) -> str:
+    """The ``semantics`` of a policy.json (files before it existed are protected)."""
+    value = data.get("semantics", "protected")
+    if value not in SEMANTICS:
+        raise UserError(f"unknown policy semantics {value!r}; valid: {', '.join(SEMANTICS)}")
+    return value
 
 
 _MODULE_TAIL = '''

@@ -14,7 +14,12 @@ from typing import Any
 
 import numpy as np
 
-from sreinforce.symbolic.functions import FUNCTIONS, SCALAR_NAMESPACE, SCALAR_TEMPLATES
+from sreinforce.symbolic.functions import (
+    FUNCTIONS,
+    SCALAR_NAMESPACE,
+    SCALAR_TEMPLATES,
+    implementations,
+)
 
 FORMAT_VERSION = 1
 """Version of the JSON produced by `Expression.to_json`."""
@@ -96,8 +101,12 @@ class Expression:
         return _count(self.root)
 
     # ---------------------------------------------------------------- evaluation
-    def evaluate(self, X: Any) -> np.ndarray | float:
-        """Value on X of shape (n, d) -> (n,) float64, or on one observation (d,) -> float."""
+    def evaluate(self, X: Any, semantics: str = "protected") -> np.ndarray | float:
+        """Value on X of shape (n, d) -> (n,) float64, or on one observation (d,) -> float.
+
+        ``semantics='dsp'`` evaluates ``div``, ``inv``, ``log``, ``sqrt``, ``exp`` unprotected
+        (see `functions.implementations`)."""
+        impls = implementations(semantics)
         arr = np.asarray(X, dtype=np.float64)
         single = arr.ndim == 1
         if single:
@@ -108,7 +117,8 @@ class Expression:
                 f"got {np.shape(X)}"
             )
         with np.errstate(all="ignore"):
-            out = np.broadcast_to(_eval(self.root, arr), (arr.shape[0],)).astype(np.float64)
+            out = np.broadcast_to(_eval(self.root, arr, impls),
+                                  (arr.shape[0],)).astype(np.float64)
         return float(out[0]) if single else out
 
     __call__ = evaluate
@@ -123,7 +133,10 @@ class Expression:
 
     # ---------------------------------------------------------------- display
     def __str__(self) -> str:
-        return _infix(self.root, self.variable_names)[0]
+        """Readable infix with constants folded (`simplify.fold_constants`), 6 digits."""
+        from sreinforce.symbolic.simplify import fold_constants
+
+        return _infix(fold_constants(self.root), self.variable_names)[0]
 
     def __repr__(self) -> str:
         return f"Expression({str(self)!r})"
@@ -242,12 +255,12 @@ def _ops(node: Node) -> set[str]:
     return set()
 
 
-def _eval(node: Node, X: np.ndarray) -> np.ndarray:
+def _eval(node: Node, X: np.ndarray, impls: dict[str, Any]) -> np.ndarray:
     if isinstance(node, Const):
         return np.full(X.shape[0], node.value)
     if isinstance(node, Var):
         return X[:, node.index]
-    return FUNCTIONS[node.op].impl(*(_eval(a, X) for a in node.args))
+    return impls[node.op](*(_eval(a, X, impls) for a in node.args))
 
 
 def _scalar_expr(node: Node) -> str:

@@ -157,6 +157,36 @@ for _name, _arity, _source, _infix, _sym in _DEFS:
     exec(_source, _namespace)  # noqa: S102 - our own constant source text, see module docstring
     _IMPLS[_name] = _namespace[f"_{_name}"]
 
+# Unprotected twins (the semantics of DSP, Landajuela et al. 2021): plain numpy operators, so a
+# division by zero gives +-inf or NaN, ``log`` of a negative number NaN, ``exp`` overflows to inf.
+# A policy with ``semantics='dsp'`` turns a NaN action into 0 and then clips it to the bounds.
+_UNPROTECTED_SOURCES = {
+    "div": "def _div(a, b):\n    return np.divide(a, b)\n",
+    "inv": "def _inv(x):\n    return np.divide(1.0, x)\n",
+    "log": "def _log(x):\n    return np.log(x)\n",
+    "sqrt": "def _sqrt(x):\n    return np.sqrt(x)\n",
+    "exp": "def _exp(x):\n    return np.exp(x)\n",
+}
+_UNPROTECTED: dict[str, Callable[..., np.ndarray]] = dict(_IMPLS)
+for _name, _source in _UNPROTECTED_SOURCES.items():
+    _namespace = {"np": np}
+    exec(_source, _namespace)  # noqa: S102 - our own constant source text
+    _UNPROTECTED[_name] = _namespace[f"_{_name}"]
+
+SEMANTICS = ("protected", "dsp")
+"""``protected``: the rules above (gplearn's); ``dsp``: unprotected ``div``/``inv``/``log``/
+``sqrt``/``exp`` as DSP deploys its control formulas."""
+
+
+def implementations(semantics: str = "protected") -> dict[str, Callable[..., np.ndarray]]:
+    """The numpy implementation of every primitive under ``semantics``."""
+    if semantics == "protected":
+        return _IMPLS
+    if semantics == "dsp":
+        return _UNPROTECTED
+    raise ValueError(f"unknown semantics {semantics!r}; valid: {', '.join(SEMANTICS)}")
+
+
 FUNCTIONS: dict[str, Primitive] = {
     name: Primitive(name, arity, source, infix, sym) for name, arity, source, infix, sym in _DEFS
 }
