@@ -236,12 +236,20 @@ def cmd_play(args: argparse.Namespace) -> int:
 
 
 def cmd_distill(args: argparse.Namespace) -> int:
+    if args.teacher is not None or args.run_dir is None:
+        if args.run_dir is not None:
+            raise UserError("give RUN_DIR or --teacher, not both")
+        if args.teacher is None:
+            raise UserError("distill needs RUN_DIR or --teacher SPEC")
+        from sreinforce.imitation.cli import run
+
+        return run(args)
     from sreinforce.algorithms.offline import distill
     from sreinforce.algorithms.s_reinforce import SReinforce
     from sreinforce.runio import write_json
 
     agent = SReinforce.load(args.run_dir)
-    policy, report = distill(agent, episodes=args.episodes)
+    policy, report = distill(agent, episodes=20 if args.episodes is None else args.episodes)
     write_json(Path(args.run_dir) / "policy_distilled.json", policy.to_json())
     write_json(Path(args.run_dir) / "distill.json", report)
     print(policy)
@@ -300,9 +308,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--every", type=int, default=2, help="keep every Nth frame")
     p.set_defaults(func=cmd_play)
 
-    p = sub.add_parser("distill", help="fit formulas offline on states of the trained NN")
-    p.add_argument("run_dir")
-    p.add_argument("--episodes", type=int, default=20, help="NN rollouts to collect states")
+    p = sub.add_parser("distill", help="fit formulas offline on states of the trained NN "
+                       "(RUN_DIR), or distil any teacher with DAgger (--teacher)")
+    p.add_argument("run_dir", nargs="?")
+    p.add_argument("--episodes", type=int, default=None, help="NN rollouts to collect states "
+                   "(RUN_DIR: 20), rollouts per DAgger round (--teacher: 10)")
+    from sreinforce.imitation.cli import add_flags as _add_distill_flags
+    _add_distill_flags(p)
     p.set_defaults(func=cmd_distill)
     from sreinforce.chem.cli import add_commands as _add_chem_commands
     _add_chem_commands(sub)

@@ -7,8 +7,10 @@ unprotected, `functions.implementations`) evaluate the same way:
   finite number (``log(-2)`` stays: protected it is ``log 2``, unprotected NaN);
 - ``c1*(c2*x)``, ``(c1*x)*c2``, ``-(c*x)``, ``(c1*x)/c2`` (``|c2| > 0.001``, where the protected
   division is the plain one) become one coefficient times ``x``; a coefficient 1 disappears;
-- ``c1*x + c2*x`` and ``c1*x - c2*x`` (the same subtree ``x``) become ``(c1 +- c2)*x``;
-- ``(x + c1) + c2`` and similar chains of added constants become ``x + c``.
+- in a chain of ``+``/``-``, terms ``c*x`` with the same subtree ``x`` merge into one
+  ``(sum of c)*x`` at the first one's place, and the constants into one at the first
+  constant's place (``0.27*s4 + 2.54*s4`` -> ``2.81*s4``; ``s0 + 1 + s1 - 0.5`` ->
+  ``s0 + 0.5 + s1``).
 
 Only reassociation changes the value, by rounding: tests/test_imitation_fold.py checks the folded
 tree against the original within 1e-9 relative + 1e-12 absolute. Exports keep the fitted tree
@@ -18,6 +20,7 @@ tree against the original within 1e-9 relative + 1e-12 absolute. Exports keep th
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -94,18 +97,41 @@ def _fold_mul(a: Node, b: Node) -> Node:
     return Call("mul", (a, b))
 
 
+def _terms(node: Node, sign: float, out: list[tuple[float, Node]]) -> None:
+    """The signed terms of a chain of ``add``/``sub``, left to right."""
+    if isinstance(node, Call) and node.op in ("add", "sub"):
+        _terms(node.args[0], sign, out)
+        _terms(node.args[1], sign if node.op == "add" else -sign, out)
+    else:
+        out.append((sign, node))
+
+
 def _fold_sum(op: str, a: Node, b: Node) -> Node:
-    sign = 1.0 if op == "add" else -1.0
-    ca, xa = _coefficient(a)
-    cb, xb = _coefficient(b)
-    if (ca is not None or cb is not None) and xa == xb and not isinstance(xa, Const):
-        return _scaled((1.0 if ca is None else ca) + sign * (1.0 if cb is None else cb), xa)
-    if a == b and op == "add" and not isinstance(a, Const):
-        return _scaled(2.0, a)
-    if isinstance(b, Const) and isinstance(a, Call) and a.op in ("add", "sub") \
-            and isinstance(a.args[1], Const):
-        inner = a.args[1].value if a.op == "add" else -a.args[1].value
-        total = inner + sign * b.value
-        return Call("add", (a.args[0], Const(total))) if total >= 0 \
-            else Call("sub", (a.args[0], Const(-total)))
-    return Call(op, (a, b))
+    """Merge like terms (same subtree) and the constants of a sum, at their first position."""
+    terms: list[tuple[float, Node]] = []
+    _terms(Call(op, (a, b)), 1.0, terms)
+    merged: list[list[Any]] = []  # [coefficient, subtree or None for the constant]
+    where: dict[Node, int] = {}
+    merges = 0
+    for sign, term in terms:
+        if isinstance(term, Const):
+            key, coef, rest = None, sign * term.value, None
+        else:
+            c, rest = _coefficient(term)
+            key, coef = rest, sign * (1.0 if c is None else c)
+        if key in where:
+            merged[where[key]][0] += coef
+            merges += 1
+        else:
+            where[key] = len(merged)
+            merged.append([coef, rest])
+    if not merges:
+        return Call(op, (a, b))
+    acc: Node | None = None
+    for coef, rest in merged:
+        if acc is None:
+            acc = Const(coef) if rest is None else _scaled(coef, rest)
+            continue
+        magnitude = Const(abs(coef)) if rest is None else _scaled(abs(coef), rest)
+        acc = Call("add" if coef >= 0 else "sub", (acc, magnitude))
+    return acc

@@ -1,0 +1,188 @@
+"""Distil any teacher into a formula policy: DAgger, selection by return, tuned constants.
+
+    from sreinforce.imitation import distill_teacher
+    policy, report = distill_teacher("sb3:ppo:model.zip", env_id="CartPole-v1")
+
+The formula is a deterministic controller: discrete actions take the argmax of the fitted
+probabilities (K-1 formulas, the last action gets the remainder), Box actions the fitted mean
+clipped to the bounds.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from sreinforce.errors import UserError
+from sreinforce.imitation.dagger import VAL_SEED_BASE, run_dagger
+from sreinforce.imitation.names import observation_names, renamed
+from sreinforce.imitation.select import returns
+from sreinforce.imitation.teachers import Teacher, load_teacher
+from sreinforce.imitation.tune import tune_constants
+from sreinforce.policies.symbolic import SymbolicPolicy, output_names
+from sreinforce.symbolic.expression import Expression
+from sreinforce.symbolic.functions import SEMANTICS
+
+TUNE_SEED_BASE = 60_000
+"""Env seeds of the episodes CMA-ES maximises the return on."""
+
+
+@dataclass
+class DistillConfig:
+    """Settings of `distill_teacher` (defaults: the calibration run of ANCHORS.md)."""
+
+    rounds: int = 5
+    """DAgger rounds after round 0 (0 = fit on teacher rollouts only)."""
+    episodes: int = 10
+    """Rollouts per round whose states the teacher labels."""
+    beta: float = 0.0
+    """Round r>0 lets the teacher act with probability beta**r per step (0: formula only)."""
+    max_rows: int = 4000
+    """Most states one symbolic regression sees (a seeded subsample of the data set)."""
+    population: int = 1000
+    """GP population per fit (operon)."""
+    generations: int = 20
+    """GP generations per fit."""
+    max_length: int = 25
+    """Largest tree the GP builds."""
+    functions: tuple[str, ...] = ("add", "sub", "mul", "div", "min", "max")
+    """Function set of the fits."""
+    parsimony: float = 0.001
+    """Parsimony of the fit's own choice (the starting point of selection)."""
+    candidates: int = 16
+    """Largest Pareto candidates per output scored by return."""
+    select_episodes: int = 10
+    """Episodes that score one candidate."""
+    val_episodes: int = 30
+    """Episodes that score a round (the best round is kept) and check the tuned constants."""
+    tolerance: float = 0.02
+    """Selection rule: the smallest candidate within tolerance x |best return| of the best."""
+    max_nodes: int = 30
+    """Candidates larger than this after folding are not considered."""
+    tune_evaluations: int = 0
+    """CMA-ES candidate evaluations for the constants (0: no tuning)."""
+    tune_episodes: int = 20
+    """Episodes (fixed env seeds) per CMA-ES evaluation."""
+    tune_sigma: float = 0.1
+    """CMA-ES step, relative to max(|constant|, 0.1)."""
+    semantics: str = "protected"
+    """Operator semantics of the formula policy: 'protected' or 'dsp'."""
+    env_names: bool = False
+    """Name the formula inputs after the env's observation (x, theta, ...) where known."""
+    seed: int = 0
+    """Seeds the GP fits and the subsampling."""
+
+    def validate(self) -> DistillConfig:
+        checks = [(self.rounds >= 0, "rounds must be >= 0"),
+                  (self.episodes >= 1, "episodes must be >= 1"),
+                  (0.0 <= self.beta <= 1.0, "beta must be in [0, 1]"),
+                  (self.max_rows >= 10, "max_rows must be >= 10"),
+                  (self.candidates >= 1, "candidates must be >= 1"),
+                  (self.select_episodes >= 1 and self.val_episodes >= 1,
+                   "select_episodes and val_episodes must be >= 1"),
+                  (self.tolerance >= 0, "tolerance must be >= 0"),
+                  (self.tune_evaluations >= 0 and self.tune_episodes >= 1,
+                   "tune_evaluations must be >= 0 and tune_episodes >= 1"),
+                  (self.semantics in SEMANTICS,
+                   f"semantics must be one of {', '.join(SEMANTICS)}")]
+        for ok, message in checks:
+            if not ok:
+                raise UserError(message)
+        return self
+
+
+def policy_factory(teacher: Teacher, semantics: str
+                   ) -> tuple[list[str], Callable[[list[Expression]], SymbolicPolicy],
+                              Callable[[np.ndarray], np.ndarray]]:
+    """(output names, formulas -> policy, states -> the teacher's target per output)."""
+    space = teacher.action_space
+    if teacher.discrete:
+        k = int(space.n)
+        names = output_names(True, k, "remainder")
+
+        def make(exprs: list[Expression]) -> SymbolicPolicy:
+            return SymbolicPolicy(dict(zip(names, exprs, strict=True)), True, k,
+                                  semantics=semantics)
+
+        def columns(X: np.ndarray) -> np.ndarray:
+            return teacher.targets(X)[:, : k - 1]
+    else:
+        m = int(space.shape[0])
+        names = [f"mu(a{j})" for j in range(m)]
+        low, high = space.low.astype(np.float64).tolist(), space.high.astype(np.float64).tolist()
+
+        def make(exprs: list[Expression]) -> SymbolicPolicy:
+            return SymbolicPolicy(dict(zip(names, exprs, strict=True)), False, m, low=low,
+                                  high=high, semantics=semantics)
+
+        def columns(X: np.ndarray) -> np.ndarray:
+            return teacher.targets(X)
+    return names, make, columns
+
+
+def distill_teacher(teacher: Teacher | str, env_id: str | None = None,
+                    config: DistillConfig | None = None, vec_normalize: str | None = None,
+                    log: Callable[[str], None] = lambda s: None
+                    ) -> tuple[SymbolicPolicy, dict[str, Any]]:
+    """DAgger + selection by return (+ CMA-ES constants): the formula policy and a report.
+
+    ``teacher`` is a `Teacher` or a spec for `teachers.load_teacher` (run directory,
+    ``sb3:CLASS:model.zip``, ``module:function``); ``env_id`` names the environment where the
+    teacher does not. The report holds every round (data set size, validation return, equation
+    table), the tuning before/after and the wall time.
+    """
+    cfg = (config or DistillConfig()).validate()
+    start = time.perf_counter()
+    if isinstance(teacher, str):
+        teacher = load_teacher(teacher, env_id, vec_normalize)
+    env = teacher.make()
+    d = int(env.observation_space.shape[0])
+    var_names = (observation_names(teacher.env_id, d) if cfg.env_names else None) \
+        or [f"s{i}" for i in range(d)]
+    names, make, columns = policy_factory(teacher, cfg.semantics)
+    val_seeds = [VAL_SEED_BASE + i for i in range(cfg.val_episodes)]
+    teacher_val = returns(env, teacher, val_seeds)
+    log(f"teacher {teacher.name} on {teacher.env_id}: validation return "
+        f"{teacher_val.mean():.1f} over {len(val_seeds)} episodes")
+    result = run_dagger(teacher, env, make, names, columns, cfg, log)
+    exprs = result["exprs"]
+    tuning: dict[str, Any] | None = None
+    if cfg.tune_evaluations > 0:
+        tune_seeds = [TUNE_SEED_BASE + i for i in range(cfg.tune_episodes)]
+        tuned, tuning = tune_constants(exprs, make, env, tune_seeds, cfg.tune_evaluations,
+                                       cfg.tune_sigma, cfg.seed)
+        val_after = float(returns(env, make(tuned), val_seeds).mean())
+        tuning.update(validation_before=result["validation_return"],
+                      validation_after=val_after,
+                      kept=val_after > result["validation_return"])
+        if tuning["kept"]:
+            exprs = tuned
+        log(f"CMA-ES: tuning seeds {tuning['return_before']:.1f} -> "
+            f"{tuning['return_after']:.1f}, validation {result['validation_return']:.1f} -> "
+            f"{val_after:.1f} ({'kept' if tuning['kept'] else 'not kept'}), "
+            f"{tuning['seconds']:.0f}s")
+    policy = make(exprs)
+    if var_names != [f"s{i}" for i in range(d)]:
+        policy = renamed(policy, var_names)
+    report = {"teacher": {"spec": teacher.name, **teacher.info},
+              "env": teacher.env_id, "config": asdict(cfg),
+              "teacher_validation_return": {"mean": float(teacher_val.mean()),
+                                            "std": float(teacher_val.std()),
+                                            "seeds": [val_seeds[0], val_seeds[-1]]},
+              "best_round": result["best_round"],
+              "validation_return": result["validation_return"],
+              "rounds": result["history"], "tuning": tuning,
+              "formulas": [str(e) for e in policy.expressions.values()],
+              "nodes": [e.complexity for e in policy.expressions.values()],
+              "semantics": cfg.semantics, "seconds": time.perf_counter() - start}
+    return policy, report
+
+
+def equation_table(report: dict[str, Any]) -> list[dict[str, Any]]:
+    """The best round's equation table (PySR's hall of fame with a return column)."""
+    best = report["best_round"]
+    return [dict(row) for row in report["rounds"][best]["table"]]

@@ -1,0 +1,107 @@
+"""``sreinforce distill --teacher SPEC``: the flags and the command (the parser lives in cli.py)."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import re
+from dataclasses import fields
+from pathlib import Path
+
+from sreinforce.errors import UserError
+
+_FLAGS = {  # DistillConfig field -> (type, help); the defaults are DistillConfig's
+    "rounds": (int, "DAgger rounds after round 0"),
+    "beta": (float, "round r lets the teacher act with probability beta**r per step"),
+    "max_rows": (int, "most states one symbolic regression sees"),
+    "population": (int, "GP population per fit"),
+    "generations": (int, "GP generations per fit"),
+    "max_length": (int, "largest tree the GP builds"),
+    "candidates": (int, "Pareto candidates per output scored by return"),
+    "select_episodes": (int, "episodes scoring one candidate"),
+    "val_episodes": (int, "episodes scoring a round and the tuned constants"),
+    "tolerance": (float, "pick the smallest candidate within this fraction of the best return"),
+    "max_nodes": (int, "largest formula (nodes after folding) considered"),
+    "tune_evaluations": (int, "CMA-ES evaluations of the constants (0: no tuning)"),
+    "tune_episodes": (int, "episodes per CMA-ES evaluation (fixed env seeds)"),
+    "tune_sigma": (float, "CMA-ES step relative to max(|constant|, 0.1)"),
+    "seed": (int, "seed of the GP fits"),
+}
+
+
+def add_flags(p: argparse.ArgumentParser) -> None:
+    """The ``--teacher`` mode's flags on the ``distill`` subcommand."""
+    from sreinforce.imitation.api import DistillConfig
+
+    defaults = DistillConfig()
+    p.add_argument("--teacher", help="RUN_DIR, sb3:CLASS:model.zip (ppo, a2c, sac, td3, dqn) "
+                   "or my_pkg.module:fn (imported: runs that code)")
+    p.add_argument("--env", help="environment id (required for sb3 and module:fn teachers)")
+    p.add_argument("--vec-normalize", help="VecNormalize statistics of an sb3 teacher "
+                   "(default: vecnormalize.pkl beside the zip, if present)")
+    p.add_argument("--out", help="output directory (default: RUN_DIR/distill for a run "
+                   "teacher, else distill-ENV)")
+    p.add_argument("--force", action="store_true", help="overwrite the output's policy.json")
+    p.add_argument("--semantics", choices=("protected", "dsp"), default=defaults.semantics,
+                   help="operator semantics of the formula policy")
+    p.add_argument("--env-names", action="store_true",
+                   help="name the inputs after the observation (x, theta, ...) where known")
+    p.add_argument("--functions", help="comma-separated GP function set "
+                   f"(default {','.join(defaults.functions)})")
+    for name, (kind, text) in _FLAGS.items():
+        p.add_argument("--" + name.replace("_", "-"), type=kind, default=None,
+                       help=f"{text} (default {getattr(defaults, name)})")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Distil ``args.teacher`` and write policy.json, report.json, equations.csv."""
+    import torch
+
+    from sreinforce.imitation.api import DistillConfig, distill_teacher, equation_table
+    from sreinforce.imitation.teachers import load_teacher
+    from sreinforce.runio import atomic_write, write_json
+
+    torch.set_num_threads(1)
+    known = {f.name for f in fields(DistillConfig)}
+    values = {k: getattr(args, k) for k in _FLAGS if getattr(args, k) is not None}
+    if args.episodes is not None:
+        values["episodes"] = args.episodes
+    if args.functions:
+        values["functions"] = tuple(f for f in args.functions.split(",") if f)
+    values.update(semantics=args.semantics, env_names=args.env_names)
+    config = DistillConfig(**{k: v for k, v in values.items() if k in known}).validate()
+    _check_functions(config.functions)
+    teacher = load_teacher(args.teacher, args.env, args.vec_normalize)
+    default_out = (Path(args.teacher) / "distill" if teacher.info.get("kind") == "run"
+                   else Path("distill-" + re.sub(r"[^\w.-]", "_", teacher.env_id)))
+    out = Path(args.out) if args.out else default_out
+    if (out / "policy.json").exists() and not args.force:
+        raise UserError(f"'{out / 'policy.json'}' exists: pass --force to replace it or "
+                        "--out elsewhere")
+    out.mkdir(parents=True, exist_ok=True)
+    policy, report = distill_teacher(teacher, config=config, log=print)
+    write_json(out / "report.json", report)
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, ["output", "complexity", "loss", "return", "formula", "chosen"],
+                            lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(equation_table(report))
+    atomic_write(out / "equations.csv", buf.getvalue())
+    write_json(out / "policy.json", policy.to_json())
+    print(policy)
+    print(f"validation return {report['validation_return']:.1f} (teacher "
+          f"{report['teacher_validation_return']['mean']:.1f}), nodes {report['nodes']}, "
+          f"{report['seconds']:.0f}s")
+    print(f"wrote {out / 'policy.json'}, {out / 'report.json'}, {out / 'equations.csv'}")
+    return 0
+
+
+def _check_functions(names: tuple[str, ...]) -> None:
+    from sreinforce.symbolic import _operon
+    from sreinforce.symbolic.functions import FUNCTIONS
+
+    bad = [n for n in names if n not in FUNCTIONS or n not in _operon.SUPPORTED]
+    if bad or not names:
+        raise UserError(f"--functions: unknown or unsupported {', '.join(bad) or '(empty)'}; "
+                        f"valid: {', '.join(sorted(_operon.SUPPORTED))}")

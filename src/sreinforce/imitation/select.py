@@ -1,0 +1,65 @@
+"""Selection by control: score Pareto-front candidates by the return they earn, not their fit.
+
+One output at a time (the others fixed at the current choice, as DSP's anchoring), each of the
+front's largest ``candidates`` formulas drives ``len(seeds)`` greedy episodes; the chosen one is
+the smallest (nodes after folding) whose mean return is within ``tolerance`` x |best| of the
+best. Every candidate scored is a row of the equation table (PySR's hall of fame plus a return
+column): output, complexity, loss (1 - R2 on the training rows), return, formula.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from sreinforce.algorithms.rollout import rollout
+from sreinforce.policies.symbolic import SymbolicPolicy
+from sreinforce.symbolic.expression import Expression
+from sreinforce.symbolic.simplify import fold_constants
+
+MakePolicy = Callable[[list[Expression]], SymbolicPolicy]
+
+
+def folded(expr: Expression) -> Expression:
+    """``expr`` with its constants folded (the tree that is printed and tuned)."""
+    return Expression(fold_constants(expr.root), expr.variable_names)
+
+
+def returns(env: gym.Env, policy: Any, seeds: Sequence[int]) -> np.ndarray:
+    """Greedy episode returns on the env seeds ``seeds`` (deterministic: common random numbers
+    for every policy scored on the same seeds)."""
+    return np.array([rollout(env, policy, int(s), None, greedy=True).ret for s in seeds])
+
+
+def select_by_return(fronts: list[list[tuple[Expression, dict[str, Any]]]],
+                     current: list[Expression], names: list[str], make_policy: MakePolicy,
+                     env: gym.Env, seeds: Sequence[int], candidates: int = 16,
+                     tolerance: float = 0.02, max_nodes: int = 30
+                     ) -> tuple[list[Expression], list[dict[str, Any]]]:
+    """(chosen formula per output, equation table rows); see the module docstring."""
+    chosen = list(current)
+    table: list[dict[str, Any]] = []
+    for k, front in enumerate(fronts):
+        pool = [(folded(e), s) for e, s in front]
+        pool = [(e, s) for e, s in pool if e.complexity <= max_nodes][-candidates:]
+        if not pool:
+            continue
+        rows = []
+        for expr, score in pool:
+            trial = chosen[:k] + [expr] + chosen[k + 1:]
+            r = returns(env, make_policy(trial), seeds)
+            rows.append({"output": names[k], "complexity": expr.complexity,
+                         "loss": float(1.0 - score["r2"]), "return": float(r.mean()),
+                         "formula": str(expr), "chosen": False, "_expr": expr})
+        best = max(row["return"] for row in rows)
+        ok = [row for row in rows if row["return"] >= best - tolerance * abs(best)]
+        pick = min(ok, key=lambda row: (row["complexity"], -row["return"]))
+        pick["chosen"] = True
+        chosen[k] = pick["_expr"]
+        table += rows
+    for row in table:
+        row.pop("_expr")
+    return chosen, table
