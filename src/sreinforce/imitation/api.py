@@ -159,6 +159,9 @@ def distill_teacher(teacher: Teacher | str, env_id: str | None = None,
         tuning.update(validation_before=result["validation_return"],
                       validation_after=val_after,
                       kept=val_after > result["validation_return"])
+        before = make(exprs)
+        tuning["policy_before"] = (renamed(before, var_names) if cfg.env_names
+                                   else before).to_json()
         if tuning["kept"]:
             exprs = tuned
         log(f"CMA-ES: tuning seeds {tuning['return_before']:.1f} -> "
@@ -166,7 +169,7 @@ def distill_teacher(teacher: Teacher | str, env_id: str | None = None,
             f"{val_after:.1f} ({'kept' if tuning['kept'] else 'not kept'}), "
             f"{tuning['seconds']:.0f}s")
     policy = make(exprs)
-    if var_names != [f"s{i}" for i in range(d)]:
+    if cfg.env_names:
         policy = renamed(policy, var_names)
     report = {"teacher": {"spec": teacher.name, **teacher.info},
               "env": teacher.env_id, "config": asdict(cfg),

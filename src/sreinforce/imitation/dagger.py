@@ -46,7 +46,7 @@ class Dataset:
         self.rounds += [round_] * len(X)
 
 
-class _Mixed:
+class TeacherMix:
     """Rollout policy: the teacher acts with probability beta at each step, else the formula."""
 
     def __init__(self, formula: Any, teacher: Teacher, beta: float) -> None:
@@ -87,7 +87,7 @@ def run_dagger(teacher: Teacher, env: Any, make_policy: MakePolicy, names: list[
         t0 = time.perf_counter()
         seeds = [TRAIN_SEED_BASE + 1000 * r + i for i in range(cfg.episodes)]
         beta = cfg.beta ** r if r > 0 else 1.0
-        driver = teacher if r == 0 else _Mixed(make_policy(current), teacher, beta)
+        driver = teacher if r == 0 else TeacherMix(make_policy(current), teacher, beta)
         X = collect(env, driver, seeds, cfg.seed)
         data.add(X, columns(X), r)
         t1 = time.perf_counter()
@@ -116,6 +116,7 @@ def run_dagger(teacher: Teacher, env: Any, make_policy: MakePolicy, names: list[
                  "rows_added": int(len(X)), "validation_return": float(val.mean()),
                  "validation_std": float(val.std()),
                  "formulas": [str(e) for e in chosen],
+                 "trees": [e.to_json() for e in chosen],
                  "nodes": [e.complexity for e in chosen], "table": table,
                  "seconds": {"rollouts": t1 - t0, "fit": t2 - t1, "select": t3 - t2}}
         history.append(entry)

@@ -76,13 +76,16 @@ def tune_constants(exprs: list[Expression], make_policy: MakePolicy, env: gym.En
         zs = es.ask()
         fitness = []
         for z in zs:
+            if count >= evaluations:
+                break
             values = c0 + scale * np.asarray(z)[: len(c0)]
             r = float(returns(env, make_policy(with_constants(exprs, values)), seeds).mean())
             count += 1
             fitness.append(-r)
             if r > best_return:
                 best_values, best_return = values, r
-        es.tell(zs, fitness)
+        if len(fitness) == len(zs):
+            es.tell(zs, fitness)
     tuned = with_constants(exprs, best_values)
     return tuned, {**report, "return_after": best_return, "evaluations": count,
                    "seconds": time.perf_counter() - start}

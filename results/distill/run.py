@@ -1,0 +1,149 @@
+"""Distil the SB3 teachers of results/distill/teachers/ and score everything on the same seeds.
+
+    nice -n 10 python results/distill/run.py ENV_ID [ENV_ID ...]   # one results/distill/ENV.json each
+    python results/distill/run.py --summary                         # summary.json from them
+
+Formula, teacher and reference formula are all scored greedily on env seeds 10000..10299 (300
+episodes), each reference under its own semantics (DSP's: unprotected, NaN -> 0, clip).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from sreinforce.envs import make_env
+from sreinforce.imitation import DistillConfig, distill_teacher, load_teacher
+from sreinforce.imitation.select import returns
+from sreinforce.policies.symbolic import SymbolicPolicy
+from sreinforce.symbolic.expression import Call, Const, Expression, Var
+from sreinforce.symbolic.functions import FUNCTIONS
+
+HERE = Path(__file__).resolve().parent
+SEEDS = list(range(10_000, 10_300))
+
+# env -> (teacher class, distillation settings beyond DistillConfig's defaults)
+PLAN = {
+    "CartPole-v1": ("ppo", dict(tune_evaluations=0)),
+    "Pendulum-v1": ("sac", dict(tune_evaluations=150)),
+    "MountainCarContinuous-v0": ("sac", dict(tune_evaluations=150)),
+    "LunarLanderContinuous-v3": ("ppo", dict(candidates=10, tune_evaluations=100,
+                                             tune_episodes=20)),
+    "Acrobot-v1": ("ppo", dict(tune_evaluations=60)),
+    "LunarLander-v3": ("ppo", dict(candidates=10, tune_evaluations=60)),
+}
+
+# Published formulas, prefix tokens, x1..xn = obs[0..n-1] (shared/design/ANCHORS.md).
+_LLC = ["add,add,mul,0.7624715039886016,sub,sin,x3,add,add,add,add,div,add,sin,add,"
+        "0.09101695879983959,0.0922444066126055,add,x2,x4,0.11289444161591844,x4,x4,x4,x4,"
+        "-0.0008359813574848967,-0.12271695008045375",
+        "add,add,mul,0.24326721693967257,div,div,x4,log,sin,1.019536868443063,sub,x6,x3,"
+        "-0.07620830192712105,0.07787010100098943"]
+REFERENCES = {
+    "CartPole-v1": ("10*theta + theta_dot > 0 -> push right (DSP, continuous CartPole)",
+                    "protected", ["sub,0.5,add,mul,10.0,x3,x4"]),
+    "Pendulum-v1": ("DSP", "dsp", ["add,mul,-2.0,x2,div,add,mul,-8.0,x2,mul,-2.0,x3,x1"]),
+    "MountainCarContinuous-v0": ("DSP", "dsp", ["div,log,cos,1.0,log,x2"]),
+    "LunarLanderContinuous-v3": ("DSP", "dsp", _LLC),
+    "Acrobot-v1": ("Kozax y2 + 0.375*y6 (> 0: torque +1, < 0: -1)", "protected",
+                   ["neg,add,x2,mul,0.375,x6", "0.0", "add,x2,mul,0.375,x6"]),
+}
+
+
+def prefix(text: str, d: int) -> Expression:
+    """A DSP prefix token string as an Expression over s0..s{d-1}."""
+    tokens = iter(text.split(","))
+
+    def node():
+        t = next(tokens)
+        if t in FUNCTIONS:
+            return Call(t, tuple(node() for _ in range(FUNCTIONS[t].arity)))
+        if t.startswith("x"):
+            return Var(int(t[1:]) - 1)
+        return Const(float(t))
+
+    return Expression(node(), [f"s{i}" for i in range(d)])
+
+
+def reference_policy(env_id: str, env) -> tuple[str, str, SymbolicPolicy, list[str]]:
+    name, semantics, formulas = REFERENCES[env_id]
+    d = env.observation_space.shape[0]
+    exprs = [prefix(f, d) for f in formulas]
+    space = env.action_space
+    if hasattr(space, "n"):
+        k = int(space.n)
+        outputs = "remainder" if len(exprs) == k - 1 else "all"
+        names = [f"pi(a{i})" for i in range(len(exprs))]
+        pol = SymbolicPolicy(dict(zip(names, exprs, strict=True)), True, k, outputs=outputs,
+                             semantics=semantics)
+    else:
+        names = [f"mu(a{i})" for i in range(len(exprs))]
+        pol = SymbolicPolicy(dict(zip(names, exprs, strict=True)), False, len(exprs),
+                             low=space.low.tolist(), high=space.high.tolist(),
+                             semantics=semantics)
+    return name, semantics, pol, [str(e) for e in exprs]
+
+
+def stats(r: np.ndarray) -> dict:
+    return {"mean": round(float(r.mean()), 2), "std": round(float(r.std()), 2),
+            "episodes": len(r), "seeds": [SEEDS[0], SEEDS[-1]]}
+
+
+def run(env_id: str) -> None:
+    algo, extra = PLAN[env_id]
+    spec = f"sb3:{algo}:{HERE / 'teachers' / env_id / 'model.zip'}"
+    teacher = load_teacher(spec, env_id)
+    env = make_env(env_id)
+    wall, cpu = time.perf_counter(), time.process_time()
+    policy, report = distill_teacher(teacher, config=DistillConfig(**extra), log=print)
+    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    formula = returns(env, policy, SEEDS)
+    out = {"teacher": f"SB3 {algo.upper()} ({spec.split(':', 2)[2].split('results/')[-1]})",
+           "teacher_seconds": json.loads((HERE / "teachers" / env_id / "seconds.json")
+                                         .read_text())["seconds"],
+           "teacher_return": stats(returns(env, teacher, SEEDS)),
+           "formula_return": stats(formula), "seconds": round(wall, 1),
+           "cpu_seconds": round(cpu, 1), "nodes": report["nodes"],
+           "formulas": [f"{k} = {e}" for k, e in policy.expressions.items()],
+           "semantics": policy.semantics, "best_round": report["best_round"],
+           "config": {k: v for k, v in extra.items()}}
+    tuning = report["tuning"]
+    if tuning is not None:
+        before = SymbolicPolicy.from_json(tuning.pop("policy_before"))
+        out["formula_return_before_tuning"] = stats(returns(env, before, SEEDS))
+        out["formulas_before_tuning"] = [f"{k} = {e}" for k, e in before.expressions.items()]
+        out["tuning"] = {k: v for k, v in tuning.items() if k != "seeds"}
+    else:
+        out["formula_return_before_tuning"] = out["formula_return"]
+    if env_id in REFERENCES:
+        name, semantics, ref, text = reference_policy(env_id, env)
+        out["reference"] = {"formula": text, "source": name, "semantics": semantics,
+                            "return": stats(returns(env, ref, SEEDS))}
+    (HERE / f"{env_id}.json").write_text(json.dumps(out, indent=1) + "\n")
+    (HERE / f"{env_id}.policy.json").write_text(json.dumps(policy.to_json(), indent=1) + "\n")
+    (HERE / f"{env_id}.report.json").write_text(json.dumps(report, indent=1) + "\n")
+    print(json.dumps({k: out[k] for k in ("formula_return", "formula_return_before_tuning",
+                                          "teacher_return", "nodes", "seconds")}))
+
+
+def summary() -> None:
+    data = {}
+    for env_id in PLAN:
+        path = HERE / f"{env_id}.json"
+        if path.exists():
+            data[env_id] = json.loads(path.read_text())
+    (HERE / "summary.json").write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+
+
+if __name__ == "__main__":
+    torch.set_num_threads(1)
+    if sys.argv[1:] == ["--summary"]:
+        summary()
+    else:
+        for env_id in sys.argv[1:]:
+            run(env_id)

@@ -1,0 +1,195 @@
+"""Distilling teachers into formula policies: DAgger, tuning, predict, semantics, the CLI."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from sreinforce.cli import main
+from sreinforce.envs import make_env
+from sreinforce.imitation import DistillConfig, Teacher, distill_teacher, load_teacher
+from sreinforce.imitation.api import policy_factory
+from sreinforce.imitation.dagger import TRAIN_SEED_BASE, TeacherMix, collect, run_dagger
+from sreinforce.imitation.select import returns
+from sreinforce.imitation.tune import constants, tune_constants
+from sreinforce.policies.symbolic import SymbolicPolicy
+from sreinforce.symbolic.expression import Call, Const, Expression, Var
+
+TINY = dict(population=60, generations=3, max_length=15, candidates=4, select_episodes=2,
+            val_episodes=3, episodes=2)
+S = [f"s{i}" for i in range(4)]
+
+
+def cartpole_rule(x):
+    """A CartPole teacher from a formula: push right when 10*theta + theta_dot > 0."""
+    p_right = 1.0 / (1.0 + np.exp(-20.0 * (10.0 * x[:, 2] + x[:, 3])))
+    return np.stack([1.0 - p_right, p_right], axis=1)
+
+
+def _teacher():
+    return Teacher("tests:cartpole_rule", "CartPole-v1", lambda: make_env("CartPole-v1"),
+                   cartpole_rule)
+
+
+def _pi0(b, w):  # pi(a0) = b - w*theta - theta_dot
+    return Expression(Call("sub", (Call("sub", (Const(b), Call("mul", (Const(w), Var(2))))),
+                                   Var(3))), S)
+
+
+def test_dagger_adds_formula_visited_states_labelled_by_the_teacher():
+    teacher = _teacher()
+    env = teacher.make()
+    names, make, columns = policy_factory(teacher, "protected")
+    cfg = DistillConfig(rounds=1, **TINY)
+    out = run_dagger(teacher, env, make, names, columns, cfg)
+    data, (r0, r1) = out["data"], out["history"]
+    rounds = np.asarray(data.rounds)
+    # round 1's rows are exactly the states round 0's formula visits on its seeds ...
+    seeds = [TRAIN_SEED_BASE + 1000 + i for i in range(cfg.episodes)]
+    formula = make([Expression.from_json(t) for t in r0["trees"]])
+    visited = collect(env, TeacherMix(formula, teacher, 0.0), seeds, cfg.seed)
+    assert r1["rows"] == r0["rows"] + len(visited) == len(data.X)
+    np.testing.assert_array_equal(data.X[rounds == 1], visited)
+    # ... labelled by the teacher, and round 0's are the teacher's own states
+    np.testing.assert_allclose(data.Y[rounds == 1, 0], cartpole_rule(visited.astype(np.float32))[:, 0])
+    np.testing.assert_array_equal(data.X[rounds == 0], collect(
+        env, teacher, [TRAIN_SEED_BASE + i for i in range(cfg.episodes)], cfg.seed))
+    assert out["best_round"] in (0, 1)
+    assert out["validation_return"] == max(r0["validation_return"], r1["validation_return"])
+
+
+def test_constant_tuning_raises_the_return_of_a_misscaled_cartpole_formula():
+    env = make_env("CartPole-v1")
+    names, make, _ = policy_factory(_teacher(), "protected")
+    seeds = list(range(100, 105))
+    bad = [_pi0(0.7, 1.0)]
+    tuned, report = tune_constants(bad, make, env, seeds, evaluations=40, sigma=0.3, seed=0)
+    assert report["return_before"] == pytest.approx(101.0)
+    assert report["return_after"] >= report["return_before"] + 150
+    assert returns(env, make(tuned), seeds).mean() == pytest.approx(report["return_after"])
+    assert constants(tuned) != constants(bad)
+
+
+def test_evaluate_policy_of_sb3_accepts_a_symbolic_policy():
+    from stable_baselines3.common.evaluation import evaluate_policy
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    good = SymbolicPolicy({"pi(a0)": _pi0(0.5, 10.0)}, True, 2)
+    left = SymbolicPolicy({"pi(a0)": Expression(Const(0.9), S)}, True, 2)
+    venv = DummyVecEnv([lambda: Monitor(make_env("CartPole-v1"))] * 2)
+    assert evaluate_policy(good, venv, n_eval_episodes=4, deterministic=True) == (500.0, 0.0)
+    assert evaluate_policy(left, venv, n_eval_episodes=4, deterministic=True)[0] < 15
+    obs = np.array([[0, 0, 0.1, 0], [0, 0, -0.1, 0]])
+    actions, state = good.predict(obs, deterministic=True)
+    assert actions.tolist() == [1, 0] and state is None
+    assert good.predict(obs[0], deterministic=True)[0] == 1
+
+
+def _mountaincar(semantics):
+    """DSP's MountainCarContinuous formula log(cos(1))/log(x2), x2 = velocity."""
+    e = Expression(Call("div", (Call("log", (Call("cos", (Const(1.0),)),)),
+                                Call("log", (Var(1),)))), ["x1", "x2"])
+    return SymbolicPolicy({"mu(a0)": e}, False, 1, low=[-1.0], high=[1.0], semantics=semantics)
+
+
+def test_dsp_semantics_reproduce_dsps_mountaincar_score():
+    env = make_env("MountainCarContinuous-v0")
+    seeds = range(10_000, 10_005)
+    dsp, protected = _mountaincar("dsp"), _mountaincar("protected")
+    assert returns(env, dsp, seeds).mean() == pytest.approx(99.1, abs=0.2)
+    assert returns(env, protected, seeds).mean() < -80  # protected log takes log|v|
+    back = SymbolicPolicy.from_json(json.loads(json.dumps(dsp.to_json())))
+    assert back.semantics == "dsp" and returns(env, back, seeds[:1])[0] == \
+        returns(env, dsp, seeds[:1])[0]
+    actions, _ = dsp.predict(np.array([[-0.5, -0.01], [-0.5, 0.01], [-0.5, 0.0]]),
+                             deterministic=True)
+    assert actions[:, 0].tolist() == pytest.approx(
+        [0.0, math.log(math.cos(1.0)) / math.log(0.01), 0.0], abs=1e-12)
+
+
+@pytest.fixture(scope="module")
+def sb3_cartpole(tmp_path_factory):
+    """A PPO trained for 512 steps here, saved with VecNormalize statistics beside it."""
+    sb3 = pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    d = tmp_path_factory.mktemp("sb3")
+    venv = VecNormalize(DummyVecEnv([lambda: make_env("CartPole-v1")]))
+    model = sb3.PPO("MlpPolicy", venv, n_steps=256, batch_size=64, n_epochs=2, seed=0,
+                    device="cpu")
+    model.learn(512)
+    model.save(d / "model.zip")
+    venv.save(str(d / "vecnormalize.pkl"))
+    return d, model, venv
+
+
+def test_sb3_teacher_uses_its_vecnormalize_statistics(sb3_cartpole):
+    d, model, venv = sb3_cartpole
+    teacher = load_teacher(f"sb3:ppo:{d / 'model.zip'}", "CartPole-v1")
+    assert teacher.info["vec_normalize"] == str(d / "vecnormalize.pkl")
+    obs = np.array([[0.1, 0.5, 0.05, -0.3], [-0.2, 0.0, -0.1, 0.8]], dtype=np.float32)
+    import torch
+    with torch.no_grad():
+        want = model.policy.get_distribution(model.policy.obs_to_tensor(
+            venv.normalize_obs(obs))[0]).distribution.probs.numpy()
+    np.testing.assert_allclose(teacher.targets(obs), want, rtol=1e-6)
+    raw = load_teacher(f"sb3:ppo:{d / 'model.zip'}", "CartPole-v1",
+                       vec_normalize=None)
+    assert raw.info["vec_normalize"] is not None  # found beside the zip
+
+
+def test_cli_distils_an_sb3_teacher_end_to_end(sb3_cartpole, tmp_path, capsys):
+    d, _, _ = sb3_cartpole
+    out = tmp_path / "out"
+    args = ["distill", "--teacher", f"sb3:ppo:{d / 'model.zip'}", "--env", "CartPole-v1",
+            "--out", str(out), "--rounds", "1", "--episodes", "2", "--population", "60",
+            "--generations", "3", "--max-length", "15", "--candidates", "4",
+            "--select-episodes", "2", "--val-episodes", "3", "--tune-evaluations", "6",
+            "--tune-episodes", "2", "--env-names"]
+    assert main(args) == 0
+    policy = SymbolicPolicy.from_json(json.loads((out / "policy.json").read_text()))
+    report = json.loads((out / "report.json").read_text())
+    assert [r["round"] for r in report["rounds"]] == [0, 1]
+    assert report["rounds"][1]["rows"] > report["rounds"][0]["rows"]
+    assert report["tuning"]["evaluations"] == 6
+    assert all(n <= 30 for n in report["nodes"])
+    table = (out / "equations.csv").read_text().splitlines()
+    assert table[0] == "output,complexity,loss,return,formula,chosen"
+    assert sum(line.endswith(",True") for line in table[1:]) == 1
+    assert policy.expressions["pi(a0)"].variable_names == ("x", "x_dot", "theta", "theta_dot")
+    env = make_env("CartPole-v1")
+    assert returns(env, policy, range(3)).mean() > 0
+    # nothing already written is lost: a second run refuses to replace policy.json
+    before = (out / "policy.json").read_bytes()
+    capsys.readouterr()
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("sreinforce: ") and err.count("\n") == 1 and "--force" in err
+    assert (out / "policy.json").read_bytes() == before
+
+
+@pytest.mark.parametrize("teacher, env, message", [
+    ("sb3:ppo:{d}/missing.zip", "CartPole-v1", "teacher file"),
+    ("sb3:ppo:{d}/model.zip", "Acrobot-v1", "expects observations of shape (4,)"),
+    ("sb3:foo:{d}/model.zip", "CartPole-v1", "unknown sb3 class 'foo'"),
+    ("sb3:ppo:{d}/model.zip", None, "needs --env"),
+    ("no_such_module_xyz:fn", "CartPole-v1", "cannot import module"),
+])
+def test_bad_teachers_get_one_line_and_exit_2(sb3_cartpole, tmp_path, capsys, teacher, env,
+                                              message):
+    d, _, _ = sb3_cartpole
+    args = ["distill", "--teacher", teacher.format(d=d), "--out", str(tmp_path / "o")]
+    assert main(args + (["--env", env] if env else [])) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("sreinforce: ") and err.count("\n") == 1 and message in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_distill_teacher_api_returns_a_policy_that_drives():
+    policy, report = distill_teacher(_teacher(), config=DistillConfig(rounds=0, **TINY))
+    env = make_env("CartPole-v1")
+    assert report["rounds"][0]["validation_return"] == pytest.approx(
+        returns(env, policy, range(50_000, 50_003)).mean())
+    assert report["teacher_validation_return"]["mean"] == 500.0
