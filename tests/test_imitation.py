@@ -52,7 +52,8 @@ def test_dagger_adds_formula_visited_states_labelled_by_the_teacher():
     assert r1["rows"] == r0["rows"] + len(visited) == len(data.X)
     np.testing.assert_array_equal(data.X[rounds == 1], visited)
     # ... labelled by the teacher, and round 0's are the teacher's own states
-    np.testing.assert_allclose(data.Y[rounds == 1, 0], cartpole_rule(visited.astype(np.float32))[:, 0])
+    np.testing.assert_allclose(data.Y[rounds == 1, 0],
+                               cartpole_rule(visited.astype(np.float32))[:, 0])
     np.testing.assert_array_equal(data.X[rounds == 0], collect(
         env, teacher, [TRAIN_SEED_BASE + i for i in range(cfg.episodes)], cfg.seed))
     assert out["best_round"] in (0, 1)

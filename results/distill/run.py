@@ -1,7 +1,7 @@
 """Distil the SB3 teachers of results/distill/teachers/ and score everything on the same seeds.
 
-    nice -n 10 python results/distill/run.py ENV_ID [ENV_ID ...]   # one results/distill/ENV.json each
-    python results/distill/run.py --summary                         # summary.json from them
+    nice -n 10 python results/distill/run.py ENV_ID [ENV_ID ...]  # results/distill/ENV.json
+    python results/distill/run.py --summary                        # summary.json from them
 
 Formula, teacher and reference formula are all scored greedily on env seeds 10000..10299 (300
 episodes), each reference under its own semantics (DSP's: unprotected, NaN -> 0, clip).
