@@ -194,3 +194,21 @@ def test_distill_teacher_api_returns_a_policy_that_drives():
     assert report["rounds"][0]["validation_return"] == pytest.approx(
         returns(env, policy, range(50_000, 50_003)).mean())
     assert report["teacher_validation_return"]["mean"] == 500.0
+
+
+def test_a_run_directory_is_a_teacher_and_final_distill_gives_the_same_formula(tmp_path):
+    from sreinforce.algorithms.base import Agent
+    from sreinforce.imitation import final_distill
+
+    run = tmp_path / "run"
+    assert main(["train", "--preset", "cartpole", "--episodes", "5", "--eval-episodes", "1",
+                 "--out", str(run), "--quiet"]) == 0
+    flags = ["--rounds", "1", "--episodes", "2", "--population", "60", "--generations", "3",
+             "--max-length", "15", "--candidates", "4", "--select-episodes", "2",
+             "--val-episodes", "3"]
+    assert main(["distill", "--teacher", str(run)] + flags) == 0
+    written = json.loads((run / "distill" / "policy.json").read_text())
+    cfg = DistillConfig(rounds=1, **TINY)
+    policy, report = final_distill(Agent.load(run), cfg)
+    assert policy.to_json() == written  # same seed, same formula
+    assert report["teacher"]["kind"] == "run" and report["teacher"]["episodes"] == 5

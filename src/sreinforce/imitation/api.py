@@ -21,7 +21,7 @@ from sreinforce.errors import UserError
 from sreinforce.imitation.dagger import VAL_SEED_BASE, run_dagger
 from sreinforce.imitation.names import observation_names, renamed
 from sreinforce.imitation.select import returns
-from sreinforce.imitation.teachers import Teacher, load_teacher
+from sreinforce.imitation.teachers import Teacher, load_teacher, teacher_from_agent
 from sreinforce.imitation.tune import tune_constants
 from sreinforce.policies.symbolic import SymbolicPolicy, output_names
 from sreinforce.symbolic.expression import Expression
@@ -183,6 +183,14 @@ def distill_teacher(teacher: Teacher | str, env_id: str | None = None,
               "nodes": [e.complexity for e in policy.expressions.values()],
               "semantics": cfg.semantics, "seconds": time.perf_counter() - start}
     return policy, report
+
+
+def final_distill(agent: Any, config: DistillConfig | None = None,
+                  log: Callable[[str], None] = lambda s: None
+                  ) -> tuple[SymbolicPolicy, dict[str, Any]]:
+    """DAgger rounds, selection by return and constant tuning on a trained agent of ours
+    (S-REINFORCE, REINFORCE, ...): the hook for a ``--final-distill`` after training."""
+    return distill_teacher(teacher_from_agent(agent), config=config, log=log)
 
 
 def equation_table(report: dict[str, Any]) -> list[dict[str, Any]]:

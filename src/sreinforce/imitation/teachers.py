@@ -105,8 +105,6 @@ def _check_shapes(teacher_obs: gym.Space, teacher_act: gym.Space, env: gym.Env,
 
 
 def _run_teacher(run_dir: Path, env_id: str | None) -> Teacher:
-    import torch
-
     from sreinforce.algorithms.base import Agent
 
     if not (run_dir / "config.json").exists():
@@ -115,6 +113,14 @@ def _run_teacher(run_dir: Path, env_id: str | None) -> Teacher:
     if env_id is not None and env_id != agent.config.env:
         raise UserError(f"teacher '{run_dir}' was trained on '{agent.config.env}', not "
                         f"'{env_id}'")
+    return teacher_from_agent(agent, name=str(run_dir))
+
+
+def teacher_from_agent(agent: Any, name: str | None = None) -> Teacher:
+    """An agent of ours (anything with ``net``: a `PolicyNet`, ``config.env`` and
+    ``_make_env``) as a teacher: softmax probabilities / logits, or the Gaussian's mean."""
+    import torch
+
     net = agent.net
 
     def targets(x: np.ndarray) -> np.ndarray:
@@ -126,10 +132,10 @@ def _run_teacher(run_dir: Path, env_id: str | None) -> Teacher:
         with torch.no_grad():
             return net(torch.as_tensor(x, dtype=torch.float32))[0].numpy()
 
-    return Teacher(str(run_dir), agent.config.env, agent._make_env, targets,
-                   logits if net.discrete else None,
+    return Teacher(name or f"{agent.config.algo} agent", agent.config.env, agent._make_env,
+                   targets, logits if net.discrete else None,
                    info={"kind": "run", "algo": agent.config.algo,
-                         "episodes": agent.episode})
+                         "episodes": int(agent.episode)})
 
 
 def _sb3_teacher(spec: str, env_id: str | None, vec_normalize: str | None) -> Teacher:
