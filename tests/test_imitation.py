@@ -27,9 +27,13 @@ def cartpole_rule(x):
     return np.stack([1.0 - p_right, p_right], axis=1)
 
 
+def cartpole_logits(x):
+    return np.stack([np.zeros(len(x)), 20.0 * (10.0 * x[:, 2] + x[:, 3])], axis=1)
+
+
 def _teacher():
     return Teacher("tests:cartpole_rule", "CartPole-v1", lambda: make_env("CartPole-v1"),
-                   cartpole_rule)
+                   cartpole_rule, cartpole_logits)
 
 
 def _pi0(b, w):  # pi(a0) = b - w*theta - theta_dot
@@ -212,3 +216,22 @@ def test_a_run_directory_is_a_teacher_and_final_distill_gives_the_same_formula(t
     policy, report = final_distill(Agent.load(run), cfg)
     assert policy.to_json() == written  # same seed, same formula
     assert report["teacher"]["kind"] == "run" and report["teacher"]["episodes"] == 5
+
+
+def test_logit_targets_fit_logit_differences_and_export_the_same_probabilities():
+    import types
+
+    teacher = _teacher()
+    names, make, columns = policy_factory(teacher, "protected", "logits")
+    X = np.array([[0, 0, 0.01, 0.0], [0, 0, -0.02, 0.1]])
+    assert names == ["logit(a0)"]
+    np.testing.assert_allclose(columns(X)[:, 0], -20.0 * (10.0 * X[:, 2] + X[:, 3]), rtol=1e-6)
+    policy, report = distill_teacher(teacher, config=DistillConfig(rounds=0, target="logits",
+                                                                   **TINY))
+    assert policy.outputs == "logits" and list(policy.expressions) == ["logit(a0)"]
+    back = SymbolicPolicy.from_json(json.loads(json.dumps(policy.to_json())))
+    module = types.ModuleType("exported")
+    exec(policy.python(), module.__dict__)
+    obs = np.random.default_rng(0).normal(scale=0.1, size=(50, 4))
+    np.testing.assert_allclose(module.probs(obs), back.probs(obs), rtol=1e-12)
+    np.testing.assert_allclose(back.probs(obs).sum(axis=1), 1.0)

@@ -69,6 +69,9 @@ class DistillConfig:
     """Episodes (fixed env seeds) per CMA-ES evaluation."""
     tune_sigma: float = 0.1
     """CMA-ES step, relative to max(|constant|, 0.1)."""
+    target: str = "probs"
+    """Discrete teachers: fit the probabilities ('probs', K-1 formulas and the remainder) or
+    the logits relative to the last action ('logits', pi = softmax(f, 0))."""
     semantics: str = "protected"
     """Operator semantics of the formula policy: 'protected' or 'dsp'."""
     env_names: bool = False
@@ -87,6 +90,7 @@ class DistillConfig:
                   (self.tolerance >= 0, "tolerance must be >= 0"),
                   (self.tune_evaluations >= 0 and self.tune_episodes >= 1,
                    "tune_evaluations must be >= 0 and tune_episodes >= 1"),
+                  (self.target in ("probs", "logits"), "target must be 'probs' or 'logits'"),
                   (self.semantics in SEMANTICS,
                    f"semantics must be one of {', '.join(SEMANTICS)}")]
         for ok, message in checks:
@@ -95,20 +99,24 @@ class DistillConfig:
         return self
 
 
-def policy_factory(teacher: Teacher, semantics: str
+def policy_factory(teacher: Teacher, semantics: str, target: str = "probs"
                    ) -> tuple[list[str], Callable[[list[Expression]], SymbolicPolicy],
                               Callable[[np.ndarray], np.ndarray]]:
     """(output names, formulas -> policy, states -> the teacher's target per output)."""
     space = teacher.action_space
     if teacher.discrete:
         k = int(space.n)
-        names = output_names(True, k, "remainder")
+        outputs = "logits" if target == "logits" else "remainder"
+        names = output_names(True, k, outputs)
 
         def make(exprs: list[Expression]) -> SymbolicPolicy:
             return SymbolicPolicy(dict(zip(names, exprs, strict=True)), True, k,
-                                  semantics=semantics)
+                                  outputs=outputs, semantics=semantics)
 
         def columns(X: np.ndarray) -> np.ndarray:
+            if target == "logits":
+                z = teacher.targets(X, "logits")
+                return z[:, : k - 1] - z[:, k - 1:]
             return teacher.targets(X)[:, : k - 1]
     else:
         m = int(space.shape[0])
@@ -143,7 +151,7 @@ def distill_teacher(teacher: Teacher | str, env_id: str | None = None,
     d = int(env.observation_space.shape[0])
     var_names = (observation_names(teacher.env_id, d) if cfg.env_names else None) \
         or [f"s{i}" for i in range(d)]
-    names, make, columns = policy_factory(teacher, cfg.semantics)
+    names, make, columns = policy_factory(teacher, cfg.semantics, cfg.target)
     val_seeds = [VAL_SEED_BASE + i for i in range(cfg.val_episodes)]
     teacher_val = returns(env, teacher, val_seeds)
     log(f"teacher {teacher.name} on {teacher.env_id}: validation return "

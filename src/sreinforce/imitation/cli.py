@@ -45,6 +45,8 @@ def add_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force", action="store_true", help="overwrite the output's policy.json")
     p.add_argument("--semantics", choices=("protected", "dsp"), default=defaults.semantics,
                    help="operator semantics of the formula policy")
+    p.add_argument("--target", choices=("probs", "logits"), default=defaults.target,
+                   help="discrete teachers: fit probabilities or logits")
     p.add_argument("--env-names", action="store_true",
                    help="name the inputs after the observation (x, theta, ...) where known")
     p.add_argument("--functions", help="comma-separated GP function set "
@@ -69,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
         values["episodes"] = args.episodes
     if args.functions:
         values["functions"] = tuple(f for f in args.functions.split(",") if f)
-    values.update(semantics=args.semantics, env_names=args.env_names)
+    values.update(semantics=args.semantics, env_names=args.env_names, target=args.target)
     config = DistillConfig(**{k: v for k, v in values.items() if k in known}).validate()
     _check_functions(config.functions)
     teacher = load_teacher(args.teacher, args.env, args.vec_normalize)

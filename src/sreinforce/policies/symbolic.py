@@ -5,6 +5,7 @@ Rules (stated once here and in docs/choices.md):
 
 - Discrete, ``outputs='remainder'`` (the paper): K-1 formulas give pi(a_0..a_{K-2}); the last
   action gets the remainder 1 - sum. ``outputs='all'``: K formulas, normalised.
+  ``outputs='logits'``: K-1 formulas give logit(a_k) - logit(a_{K-1}); pi = softmax(f, 0).
 - ``prob_rule='clip'`` (default): each fitted probability is clipped to [eps, 1], the remainder
   is clipped to [eps, 1] too, and the vector is renormalised to sum to 1.
   ``prob_rule='paper'``: a negative fitted probability is replaced by 0.5 ("restricted to 0.5
@@ -38,6 +39,8 @@ POLICY_FORMAT_VERSION = 1
 def output_names(discrete: bool, n: int, outputs: str = "remainder") -> list[str]:
     """Names of the fitted outputs: pi(a0).. for discrete, mu(a0), sigma(a0).. for Gaussian."""
     if discrete:
+        if outputs == "logits":
+            return [f"logit(a{k})" for k in range(n - 1)]
         return [f"pi(a{k})" for k in range(n - 1 if outputs == "remainder" else n)]
     return [name for k in range(n) for name in (f"mu(a{k})", f"sigma(a{k})")]
 
@@ -120,6 +123,12 @@ class SymbolicPolicy:
         eps = self.prob_eps
         bad = ~np.isfinite(raw).all(axis=1)
         raw = np.where(np.isfinite(raw), raw, 0.0)
+        if self.outputs == "logits":
+            z = np.concatenate([raw, np.zeros((len(raw), 1))], 1)
+            p = np.exp(z - z.max(axis=1, keepdims=True))
+            p = p / p.sum(axis=1, keepdims=True)
+            p[bad] = 1.0 / self.n
+            return p
         if self.prob_rule == "paper":
             raw = np.where(raw < 0, 0.5, raw)
         p = np.clip(raw, eps, 1.0)
@@ -205,7 +214,9 @@ class SymbolicPolicy:
     # --- exports ----------------------------------------------------------------------------
     def __str__(self) -> str:
         lines = [f"{name} = {expr}" for name, expr in self.expressions.items()]
-        if self.discrete and self.outputs == "remainder":
+        if self.discrete and self.outputs == "logits":
+            lines.append(f"pi = softmax({', '.join(self.expressions)}, 0)")
+        elif self.discrete and self.outputs == "remainder":
             fitted = " - ".join(self.expressions)
             lines.append(f"pi(a{self.n - 1}) = 1 - {fitted}")
         return "\n".join(lines)
@@ -284,6 +295,12 @@ def probs(obs):
     raw = _raw(obs)
     bad = ~np.isfinite(raw).all(axis=1)
     raw = np.where(np.isfinite(raw), raw, 0.0)
+    if OUTPUTS == "logits":
+        z = np.concatenate([raw, np.zeros((len(raw), 1))], 1)
+        p = np.exp(z - z.max(axis=1, keepdims=True))
+        p = p / p.sum(axis=1, keepdims=True)
+        p[bad] = 1.0 / N
+        return p[0] if single else p
     if PROB_RULE == "paper":
         raw = np.where(raw < 0, 0.5, raw)
     p = np.clip(raw, PROB_EPS, 1.0)
