@@ -30,8 +30,36 @@ def folded(expr: Expression) -> Expression:
 
 def returns(env: gym.Env, policy: Any, seeds: Sequence[int]) -> np.ndarray:
     """Greedy episode returns on the env seeds ``seeds`` (deterministic: common random numbers
-    for every policy scored on the same seeds)."""
+    for every policy scored on the same seeds). A policy with ``act_batch`` and ``make`` (a
+    `Teacher`) runs the episodes side by side, one batched call per step."""
+    if hasattr(policy, "act_batch"):
+        return lockstep_returns(policy.make, policy.act_batch, seeds)
     return np.array([rollout(env, policy, int(s), None, greedy=True).ret for s in seeds])
+
+
+def lockstep_returns(make: Callable[[], gym.Env], act_batch: Callable[[np.ndarray], Any],
+                     seeds: Sequence[int]) -> np.ndarray:
+    """The returns of one env per seed stepped together (the same episodes as one by one)."""
+    envs = [make() for _ in seeds]
+    obs = [e.reset(seed=int(s))[0] for e, s in zip(envs, seeds, strict=True)]
+    box = isinstance(envs[0].action_space, gym.spaces.Box) if envs else False
+    total = np.zeros(len(envs))
+    alive = list(range(len(envs)))
+    while alive:
+        actions = act_batch(np.stack([obs[i] for i in alive]))
+        still = []
+        for j, i in enumerate(alive):
+            a = actions[j]
+            space = envs[i].action_space
+            a = np.clip(a, space.low, space.high) if box else int(a)
+            obs[i], r, terminated, truncated, _ = envs[i].step(a)
+            total[i] += r
+            if not (terminated or truncated):
+                still.append(i)
+        alive = still
+    for e in envs:
+        e.close()
+    return total
 
 
 def select_by_return(fronts: list[list[tuple[Expression, dict[str, Any]]]],

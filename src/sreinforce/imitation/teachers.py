@@ -71,6 +71,11 @@ class Teacher:
     def sample(self, obs: np.ndarray, rng: np.random.Generator) -> tuple[Any, float]:
         return self.greedy(obs), 0.0
 
+    def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        """Deterministic actions for a batch of observations (one network call)."""
+        t = self.targets(obs)
+        return np.argmax(t, axis=1) if self.discrete else t
+
 
 def load_teacher(spec: str, env_id: str | None = None,
                  vec_normalize: str | None = None) -> Teacher:
