@@ -12,7 +12,7 @@ install: $(STAMP)
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q torch==2.13.0
-	$(BIN)/python -m pip install -q -e ".[dev,ray,chem,tensorboard]"
+	$(BIN)/python -m pip install -q -e ".[dev,ray,chem,tensorboard,sb3]"
 	touch $(STAMP)
 
 demo: $(STAMP)
