@@ -94,8 +94,14 @@ def stats(r: np.ndarray) -> dict:
             "episodes": len(r), "seeds": [SEEDS[0], SEEDS[-1]]}
 
 
-def run(env_id: str) -> None:
+def run(env_id: str, variant: str = "") -> None:
+    """One env; ``variant`` 'key=value,...' overrides DistillConfig fields (own file names)."""
     algo, extra = PLAN[env_id]
+    extra = dict(extra)
+    for item in filter(None, variant.split(",")):
+        key, _, value = item.partition("=")
+        extra[key] = type(getattr(DistillConfig(), key))(value)
+    stem = env_id + (f".{variant.replace('=', '-').replace(',', '.')}" if variant else "")
     spec = f"sb3:{algo}:{HERE / 'teachers' / env_id / 'model.zip'}"
     teacher = load_teacher(spec, env_id)
     env = make_env(env_id)
@@ -124,20 +130,42 @@ def run(env_id: str) -> None:
         name, semantics, ref, text = reference_policy(env_id, env)
         out["reference"] = {"formula": text, "source": name, "semantics": semantics,
                             "return": stats(returns(env, ref, SEEDS))}
-    (HERE / f"{env_id}.json").write_text(json.dumps(out, indent=1) + "\n")
-    (HERE / f"{env_id}.policy.json").write_text(json.dumps(policy.to_json(), indent=1) + "\n")
-    (HERE / f"{env_id}.report.json").write_text(json.dumps(report, indent=1) + "\n")
+    out["validation_return"] = report["validation_return"]
+    (HERE / f"{stem}.json").write_text(json.dumps(out, indent=1) + "\n")
+    (HERE / f"{stem}.policy.json").write_text(json.dumps(policy.to_json(), indent=1) + "\n")
+    (HERE / f"{stem}.report.json").write_text(json.dumps(report, indent=1) + "\n")
     print(json.dumps({k: out[k] for k in ("formula_return", "formula_return_before_tuning",
                                           "teacher_return", "nodes", "seconds")}))
+
+
+CHOSEN = {}  # env -> the variant reported (chosen by validation return, seeds 50000..)
 
 
 def summary() -> None:
     data = {}
     for env_id in PLAN:
-        path = HERE / f"{env_id}.json"
+        variant = CHOSEN.get(env_id, "")
+        stem = env_id + (f".{variant.replace('=', '-').replace(',', '.')}" if variant else "")
+        path = HERE / f"{stem}.json"
         if path.exists():
             data[env_id] = json.loads(path.read_text())
     (HERE / "summary.json").write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    goals = {"LunarLanderContinuous-v3": 270, "Pendulum-v1": -150,
+             "MountainCarContinuous-v0": 99, "Acrobot-v1": -79, "CartPole-v1": 500,
+             "LunarLander-v3": 200}
+    lines = ["| env | goal | teacher (train s) | teacher | formula before tuning | formula | "
+             "reference (semantics) | nodes | distill s (CPU s) |", "|---" * 9 + "|"]
+    for env_id, d in data.items():
+        ref = d.get("reference")
+        ref_text = (f"{ref['return']['mean']:.1f} +- {ref['return']['std']:.1f} "
+                    f"({ref['semantics']})" if ref else "-")
+        lines.append(
+            f"| {env_id} | {goals[env_id]} | {d['teacher']} ({d['teacher_seconds']:.0f}) | "
+            f"{d['teacher_return']['mean']:.1f} +- {d['teacher_return']['std']:.1f} | "
+            f"{d['formula_return_before_tuning']['mean']:.1f} | "
+            f"**{d['formula_return']['mean']:.1f}** +- {d['formula_return']['std']:.1f} | "
+            f"{ref_text} | {d['nodes']} | {d['seconds']:.0f} ({d['cpu_seconds']:.0f}) |")
+    (HERE / "table.md").write_text("\n".join(lines) + "\n")
 
 
 if __name__ == "__main__":
@@ -145,5 +173,6 @@ if __name__ == "__main__":
     if sys.argv[1:] == ["--summary"]:
         summary()
     else:
-        for env_id in sys.argv[1:]:
-            run(env_id)
+        for arg in sys.argv[1:]:  # ENV_ID or ENV_ID@key=value,key=value
+            env_id, _, variant = arg.partition("@")
+            run(env_id, variant)

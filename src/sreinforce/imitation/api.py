@@ -71,7 +71,9 @@ class DistillConfig:
     """CMA-ES step, relative to max(|constant|, 0.1)."""
     target: str = "probs"
     """Discrete teachers: fit the probabilities ('probs', K-1 formulas and the remainder) or
-    the logits relative to the last action ('logits', pi = softmax(f, 0))."""
+    the logits relative to the last action ('logits', pi = softmax(f, 0)). Box teachers:
+    'probs'/'logits' fit the clipped action, 'unclipped' the action before the teacher's
+    clipping or tanh (`Teacher.targets`)."""
     semantics: str = "protected"
     """Operator semantics of the formula policy: 'protected' or 'dsp'."""
     env_names: bool = False
@@ -90,7 +92,8 @@ class DistillConfig:
                   (self.tolerance >= 0, "tolerance must be >= 0"),
                   (self.tune_evaluations >= 0 and self.tune_episodes >= 1,
                    "tune_evaluations must be >= 0 and tune_episodes >= 1"),
-                  (self.target in ("probs", "logits"), "target must be 'probs' or 'logits'"),
+                  (self.target in ("probs", "logits", "unclipped"),
+                   "target must be 'probs', 'logits' or 'unclipped'"),
                   (self.semantics in SEMANTICS,
                    f"semantics must be one of {', '.join(SEMANTICS)}")]
         for ok, message in checks:
@@ -128,7 +131,7 @@ def policy_factory(teacher: Teacher, semantics: str, target: str = "probs"
                                   high=high, semantics=semantics)
 
         def columns(X: np.ndarray) -> np.ndarray:
-            return teacher.targets(X)
+            return teacher.targets(X, "unclipped" if target == "unclipped" else "probs")
     return names, make, columns
 
 

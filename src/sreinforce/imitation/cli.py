@@ -45,8 +45,9 @@ def add_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force", action="store_true", help="overwrite the output's policy.json")
     p.add_argument("--semantics", choices=("protected", "dsp"), default=defaults.semantics,
                    help="operator semantics of the formula policy")
-    p.add_argument("--target", choices=("probs", "logits"), default=defaults.target,
-                   help="discrete teachers: fit probabilities or logits")
+    p.add_argument("--target", choices=("probs", "logits", "unclipped"),
+                   default=defaults.target, help="discrete: fit probabilities or logits; Box: "
+                   "the clipped action (probs) or the action before clipping/tanh (unclipped)")
     p.add_argument("--env-names", action="store_true",
                    help="name the inputs after the observation (x, theta, ...) where known")
     p.add_argument("--functions", help="comma-separated GP function set "

@@ -43,6 +43,8 @@ class Teacher:
     """Makes a fresh copy of the teacher's environment."""
     _targets: Callable[[np.ndarray], np.ndarray]
     _logits: Callable[[np.ndarray], np.ndarray] | None = None
+    _unclipped: Callable[[np.ndarray], np.ndarray] | None = None
+    """Box teachers: the action before the teacher's own clipping or squashing (see targets)."""
     info: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -52,8 +54,17 @@ class Teacher:
         self.discrete = isinstance(self.action_space, gym.spaces.Discrete)
 
     def targets(self, obs: np.ndarray, kind: str = "probs") -> np.ndarray:
-        """(n, K) probabilities or logits (discrete), (n, m) clipped mean actions (Box)."""
+        """(n, K) probabilities or logits (discrete), (n, m) clipped mean actions (Box).
+
+        ``kind='unclipped'`` (Box): the mean action before clipping (PPO, A2C, our runs) or
+        before SAC's tanh, mapped as centre + half-range x pre-tanh mean (the same slope at the
+        centre); clipping it gives the same sign and saturation as the teacher's action."""
         x = np.atleast_2d(np.asarray(obs, dtype=np.float32))
+        if kind == "unclipped" and not self.discrete:
+            if self._unclipped is None:
+                raise UserError(f"teacher '{self.name}' has no unclipped action; use the "
+                                "clipped mean")
+            return np.asarray(self._unclipped(x), dtype=np.float64).reshape(len(x), -1)
         if kind == "logits":
             if self._logits is None:
                 raise UserError(f"teacher '{self.name}' has no logits; use probability targets")
@@ -139,6 +150,7 @@ def teacher_from_agent(agent: Any, name: str | None = None) -> Teacher:
 
     return Teacher(name or f"{agent.config.algo} agent", agent.config.env, agent._make_env,
                    targets, logits if net.discrete else None,
+                   None if net.discrete else targets,
                    info={"kind": "run", "algo": agent.config.algo,
                          "episodes": int(agent.episode)})
 
@@ -205,8 +217,18 @@ def _sb3_teacher(spec: str, env_id: str | None, vec_normalize: str | None) -> Te
                 return policy.q_net(obs_t).numpy()
             return policy.get_distribution(obs_t).distribution.logits.numpy()
 
+    def unclipped(x: np.ndarray) -> np.ndarray:
+        space = env.action_space
+        with torch.no_grad():
+            obs_t = policy.obs_to_tensor(prepare(x))[0]
+            if cls_name == "SAC":
+                m = policy.actor.get_action_dist_params(obs_t)[0].numpy()
+                return (space.low + space.high) / 2 + (space.high - space.low) / 2 * m
+            return policy.get_distribution(obs_t).distribution.mean.numpy()
+
     return Teacher(spec, env_id, lambda: make_env(env_id), targets,
                    logits if discrete else None,
+                   None if discrete or cls_name == "TD3" else unclipped,
                    info={"kind": "sb3", "class": cls_name, "file": str(zip_path),
                          "vec_normalize": str(stats_path) if norm is not None else None})
 
