@@ -235,3 +235,18 @@ def test_logit_targets_fit_logit_differences_and_export_the_same_probabilities()
     obs = np.random.default_rng(0).normal(scale=0.1, size=(50, 4))
     np.testing.assert_allclose(module.probs(obs), back.probs(obs), rtol=1e-12)
     np.testing.assert_allclose(back.probs(obs).sum(axis=1), 1.0)
+
+
+def test_sac_unclipped_targets_are_the_pre_tanh_mean_scaled_to_the_bounds(tmp_path):
+    sb3 = pytest.importorskip("stable_baselines3")
+    model = sb3.SAC("MlpPolicy", make_env("Pendulum-v1"), learning_starts=50, seed=0,
+                    device="cpu", policy_kwargs=dict(net_arch=[16]))
+    model.learn(100)
+    model.save(tmp_path / "sac.zip")
+    teacher = load_teacher(f"sb3:sac:{tmp_path / 'sac.zip'}", "Pendulum-v1")
+    obs = np.random.default_rng(0).uniform(-1, 1, size=(20, 3))
+    action, raw = teacher.targets(obs), teacher.targets(obs, "unclipped")
+    np.testing.assert_allclose(action, 2.0 * np.tanh(raw / 2.0), rtol=1e-5, atol=1e-6)
+    names, _, columns = policy_factory(teacher, "protected", "unclipped")
+    assert names == ["mu(a0)"]
+    np.testing.assert_array_equal(columns(obs), raw)
