@@ -1,9 +1,11 @@
 """Train the SB3 teachers of results/distill/ (rl-baselines3-zoo hyperparameters, seed 0).
 
-    nice -n 10 python results/distill/train_teachers.py [ENV_ID ...]
+    nice -n 10 python results/distill/train_teachers.py [--minutes M] [ENV_ID ...]
 
 Writes results/distill/teachers/<env>/model.zip (+ vecnormalize.pkl where the zoo normalises)
-and seconds.json (training wall time on this machine). One torch thread.
+and seconds.json (training wall time on this machine). One torch thread. ``--minutes M`` stops
+a training after M minutes of wall time (a time-bounded teacher; seconds.json says how many
+timesteps it got).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from pathlib import Path
 import gymnasium as gym
 import torch
 from stable_baselines3 import PPO, SAC
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import VecNormalize
 
@@ -44,7 +47,18 @@ TEACHERS = {
 }
 
 
-def train(env_id: str) -> None:
+class _WallClock(BaseCallback):
+    """Stop training after ``seconds`` of wall time."""
+
+    def __init__(self, seconds: float) -> None:
+        super().__init__()
+        self.deadline = time.perf_counter() + seconds
+
+    def _on_step(self) -> bool:
+        return time.perf_counter() < self.deadline
+
+
+def train(env_id: str, minutes: float | None = None) -> None:
     algo, steps, env_kw, kw = TEACHERS[env_id]
     out = OUT / env_id
     out.mkdir(parents=True, exist_ok=True)
@@ -53,18 +67,24 @@ def train(env_id: str) -> None:
     if env_kw["normalize"]:
         venv = VecNormalize(venv, gamma=kw.get("gamma", 0.99))
     model = {"PPO": PPO, "SAC": SAC}[algo]("MlpPolicy", venv, seed=0, device="cpu", **kw)
-    model.learn(total_timesteps=steps)
+    model.learn(total_timesteps=steps,
+                callback=_WallClock(60 * minutes) if minutes else None)
     model.save(out / "model.zip")
     if env_kw["normalize"]:
         venv.save(str(out / "vecnormalize.pkl"))
     seconds = time.perf_counter() - start
     (out / "seconds.json").write_text(json.dumps(
-        {"env": env_id, "algo": algo, "timesteps": steps, "seconds": round(seconds, 1),
+        {"env": env_id, "algo": algo, "timesteps": int(model.num_timesteps),
+         "timesteps_planned": steps, "seconds": round(seconds, 1),
          "gymnasium": gym.__version__}, indent=1) + "\n")
     print(env_id, algo, steps, f"{seconds:.0f}s", flush=True)
 
 
 if __name__ == "__main__":
     torch.set_num_threads(1)
-    for env_id in sys.argv[1:] or list(TEACHERS):
-        train(env_id)
+    args = sys.argv[1:]
+    minutes = None
+    if args[:1] == ["--minutes"]:
+        minutes, args = float(args[1]), args[2:]
+    for env_id in args or list(TEACHERS):
+        train(env_id, minutes)
