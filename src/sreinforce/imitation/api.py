@@ -86,6 +86,10 @@ class DistillConfig:
                   (self.episodes >= 1, "episodes must be >= 1"),
                   (0.0 <= self.beta <= 1.0, "beta must be in [0, 1]"),
                   (self.max_rows >= 10, "max_rows must be >= 10"),
+                  (self.population >= 2 and self.generations >= 1 and self.max_length >= 1
+                   and self.max_nodes >= 1,
+                   "population must be >= 2; generations, max_length, max_nodes >= 1"),
+                  (self.tune_sigma > 0, "tune_sigma must be > 0"),
                   (self.candidates >= 1, "candidates must be >= 1"),
                   (self.select_episodes >= 1 and self.val_episodes >= 1,
                    "select_episodes and val_episodes must be >= 1"),
