@@ -138,7 +138,15 @@ def run(env_id: str, variant: str = "") -> None:
                                           "teacher_return", "nodes", "seconds")}))
 
 
-CHOSEN = {}  # env -> the variant reported (chosen by validation return, seeds 50000..)
+# env -> the variant reported. Pendulum: 'unclipped' SAC targets gave validation return -451.5
+# against -941.6 for the clipped action (before tuning, seeds 50000..50029), so the other SAC
+# teacher (MountainCarContinuous) was run with it directly.
+CHOSEN = {"Pendulum-v1": "target=unclipped",
+          "MountainCarContinuous-v0": "target=unclipped,tune_evaluations=60"}
+
+
+def _steps(env_id: str) -> int:
+    return json.loads((HERE / "teachers" / env_id / "seconds.json").read_text())["timesteps"]
 
 
 def summary() -> None:
@@ -153,14 +161,16 @@ def summary() -> None:
     goals = {"LunarLanderContinuous-v3": 270, "Pendulum-v1": -150,
              "MountainCarContinuous-v0": 99, "Acrobot-v1": -79, "CartPole-v1": 500,
              "LunarLander-v3": 200}
-    lines = ["| env | goal | teacher (train s) | teacher | formula before tuning | formula | "
+    lines = ["| env | goal | teacher, steps (train s) | teacher | formula before tuning | formula "
+             "| "
              "reference (semantics) | nodes | distill s (CPU s) |", "|---" * 9 + "|"]
     for env_id, d in data.items():
         ref = d.get("reference")
         ref_text = (f"{ref['return']['mean']:.1f} +- {ref['return']['std']:.1f} "
                     f"({ref['semantics']})" if ref else "-")
         lines.append(
-            f"| {env_id} | {goals[env_id]} | {d['teacher']} ({d['teacher_seconds']:.0f}) | "
+            f"| {env_id} | {goals[env_id]} | {d['teacher'].split(' (')[0]} "
+            f"{_steps(env_id):.0e} ({d['teacher_seconds']:.0f}) | "
             f"{d['teacher_return']['mean']:.1f} +- {d['teacher_return']['std']:.1f} | "
             f"{d['formula_return_before_tuning']['mean']:.1f} | "
             f"**{d['formula_return']['mean']:.1f}** +- {d['formula_return']['std']:.1f} | "
