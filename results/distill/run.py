@@ -141,7 +141,11 @@ def run(env_id: str, variant: str = "") -> None:
 # env -> the variant reported. Pendulum: 'unclipped' SAC targets gave validation return -451.5
 # against -941.6 for the clipped action (before tuning, seeds 50000..50029), so the other SAC
 # teacher (MountainCarContinuous) was run with it directly.
-CHOSEN = {"Pendulum-v1": "target=unclipped",
+# Acrobot: logits (validation -76.1) over probabilities (-76.5) and probabilities with CMA-ES on
+# 60 episodes (-76.3 after tuning). MountainCar: CMA-ES on 50 episodes with step 0.3 reached
+# 98.9 on its tuning seeds but 82.4 on validation, so it was not kept; both variants are the
+# same formula.
+CHOSEN = {"Pendulum-v1": "target=unclipped", "Acrobot-v1": "target=logits",
           "MountainCarContinuous-v0": "target=unclipped,tune_evaluations=60"}
 
 
