@@ -145,9 +145,12 @@ def run(env_id: str, variant: str = "") -> None:
 # 60 episodes (-76.3 after tuning). MountainCar: CMA-ES on 50 episodes with step 0.3 reached
 # 98.9 on its tuning seeds but 82.4 on validation, so it was not kept; both variants are the
 # same formula.
+# LunarLanderContinuous: the PPO mean before clipping (validation 262.6 after tuning) over the
+# clipped action (249.9; its tuned constants were not kept).
 # CartPole: both targets score 500 on validation; the logit formula is the smaller one.
 CHOSEN = {"Pendulum-v1": "target=unclipped", "Acrobot-v1": "target=logits",
           "CartPole-v1": "target=logits",
+          "LunarLanderContinuous-v3": "target=unclipped,tune_evaluations=40",
           "MountainCarContinuous-v0": "target=unclipped,tune_evaluations=60"}
 
 
