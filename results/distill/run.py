@@ -150,6 +150,7 @@ def run(env_id: str, variant: str = "") -> None:
 # CartPole: both targets score 500 on validation; the logit formula is the smaller one.
 CHOSEN = {"Pendulum-v1": "target=unclipped", "Acrobot-v1": "target=logits",
           "CartPole-v1": "target=logits",
+          "LunarLander-v3": "rounds=3,candidates=8,tune_evaluations=0",  # the only run (time)
           "LunarLanderContinuous-v3": "target=unclipped,tune_evaluations=40",
           "MountainCarContinuous-v0": "target=unclipped,tune_evaluations=60"}
 
