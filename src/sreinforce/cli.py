@@ -330,12 +330,20 @@ def cmd_play(args: argparse.Namespace) -> int:
 
 
 def cmd_distill(args: argparse.Namespace) -> int:
+    if args.teacher is not None or args.run_dir is None:
+        if args.run_dir is not None:
+            raise UserError("give RUN_DIR or --teacher, not both")
+        if args.teacher is None:
+            raise UserError("distill needs RUN_DIR or --teacher SPEC")
+        from sreinforce.imitation.cli import run
+
+        return run(args)
     from sreinforce.algorithms import load
     from sreinforce.algorithms.offline import distill
     from sreinforce.runio import write_json
 
     agent = load(args.run_dir)
-    policy, report = distill(agent, episodes=args.episodes)
+    policy, report = distill(agent, episodes=20 if args.episodes is None else args.episodes)
     write_json(Path(args.run_dir) / "policy_distilled.json", policy.to_json())
     write_json(Path(args.run_dir) / "distill.json", report)
     print(policy)
@@ -415,11 +423,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--every", type=_POSITIVE, default=2, help="keep every Nth frame (default 2)")
     p.set_defaults(func=cmd_play)
 
-    text = "fit formulas offline on states of the trained NN"
-    p = sub.add_parser("distill", help=text, description=text)
-    p.add_argument("run_dir", help="a run directory (S-REINFORCE or REINFORCE)")
-    p.add_argument("--episodes", type=_POSITIVE, default=20,
-                   help="NN rollouts to collect states (default 20)")
+    p = sub.add_parser("distill", help="fit formulas offline on states of the trained NN "
+                       "(RUN_DIR), or distil any teacher with DAgger (--teacher)")
+    p.add_argument("run_dir", nargs="?", help="a run directory of ours (omit with --teacher)")
+    p.add_argument("--episodes", type=_POSITIVE, default=None, help="NN rollouts to collect "
+                   "states (RUN_DIR: 20), rollouts per DAgger round (--teacher: 10)")
+    from sreinforce.imitation.cli import add_flags as _add_distill_flags
+    _add_distill_flags(p)
     p.set_defaults(func=cmd_distill)
     from sreinforce.chem.cli import add_commands as _add_chem_commands
     _add_chem_commands(sub)

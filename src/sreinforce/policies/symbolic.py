@@ -5,6 +5,7 @@ Rules (stated once here and in docs/choices.md):
 
 - Discrete, ``outputs='remainder'`` (the paper): K-1 formulas give pi(a_0..a_{K-2}); the last
   action gets the remainder 1 - sum. ``outputs='all'``: K formulas, normalised.
+  ``outputs='logits'``: K-1 formulas give logit(a_k) - logit(a_{K-1}); pi = softmax(f, 0).
 - ``prob_rule='clip'`` (default): each fitted probability is clipped to [eps, 1], the remainder
   is clipped to [eps, 1] too, and the vector is renormalised to sum to 1.
   ``prob_rule='paper'``: a negative fitted probability is replaced by 0.5 ("restricted to 0.5
@@ -15,6 +16,10 @@ Rules (stated once here and in docs/choices.md):
 - Continuous: one formula for mu and one for sigma per action dimension, in the order
   mu(a0), sigma(a0), mu(a1), sigma(a1), ...; sigma = max(std_floor, formula) (the paper's
   ``max(0.01, .)``). With only the mu formulas (``from_formulas``), sigma = std_floor.
+- ``semantics='protected'`` (default): formulas use the protected operators of
+  `symbolic.functions`. ``semantics='dsp'`` (DSP's deployment rules, to score published
+  formulas as their authors ran them): unprotected ``div``/``log``/..., a NaN output becomes 0,
+  then actions are clipped to the bounds. Recorded in policy.json.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ import numpy as np
 from sreinforce.errors import UserError
 from sreinforce.policies.sampling import sample_categorical, sample_gaussian
 from sreinforce.symbolic.expression import Expression
+from sreinforce.symbolic.functions import SEMANTICS
 from sreinforce.symbolic.parser import used_default_width
 
 POLICY_FORMAT_VERSION = 1
@@ -40,6 +46,12 @@ def _normalise(raw, n, outputs, prob_rule, eps):
     """Raw formula values (n_states, n_formulas) -> action probabilities (n_states, n)."""
     bad = ~np.isfinite(raw).all(axis=1)
     raw = np.where(np.isfinite(raw), raw, 0.0)
+    if outputs == "logits":  # K-1 formulas give logit(a_k) - logit(a_{K-1}): softmax(f, 0)
+        z = np.concatenate([raw, np.zeros((len(raw), 1))], 1)
+        p = np.exp(z - z.max(axis=1, keepdims=True))
+        p = p / p.sum(axis=1, keepdims=True)
+        p[bad] = 1.0 / n
+        return p
     if prob_rule == "paper":
         raw = np.where(raw < 0, 0.5, raw)
     p = np.clip(raw, eps, 1.0)
@@ -68,7 +80,7 @@ exec(RULES_SOURCE, _RULES)  # noqa: S102 - our own constant source text, see abo
 _normalise = _RULES["_normalise"]
 _gaussian = _RULES["_gaussian"]
 
-_OUTPUTS = ("remainder", "all")
+_OUTPUTS = ("remainder", "all", "logits")
 _PROB_RULES = ("clip", "paper")
 
 
@@ -146,6 +158,8 @@ def load_policy(path: Any) -> SymbolicPolicy:
 def output_names(discrete: bool, n: int, outputs: str = "remainder") -> list[str]:
     """Names of the fitted outputs: pi(a0).. for discrete, mu(a0), sigma(a0).. for Gaussian."""
     if discrete:
+        if outputs == "logits":
+            return [f"logit(a{k})" for k in range(n - 1)]
         return [f"pi(a{k})" for k in range(n - 1 if outputs == "remainder" else n)]
     return [name for k in range(n) for name in (f"mu(a{k})", f"sigma(a{k})")]
 
@@ -156,12 +170,14 @@ class SymbolicPolicy:
     def __init__(self, expressions: dict[str, Expression], discrete: bool, n: int,
                  outputs: str = "remainder", prob_rule: str = "clip", prob_eps: float = 1e-3,
                  std_floor: float = 0.01, low: list[float] | None = None,
-                 high: list[float] | None = None, obs_dim: int | None = -1) -> None:
+                 high: list[float] | None = None, obs_dim: int | None = -1,
+                 semantics: str = "protected") -> None:
         """Every field is checked here (UserError naming it): they all reach generated code.
 
         ``obs_dim``: the observation width; -1 (default) = the formulas' width; None = not
         known (`from_formulas` without a width): wider observations are cut to the formulas'.
         """
+        self.semantics = _choice("semantics", semantics, SEMANTICS)
         self.discrete = _flag("discrete", discrete)
         self.n = _integer("n", n, 2 if self.discrete else 1)
         self.outputs = _choice("outputs", outputs, _OUTPUTS)
@@ -192,6 +208,7 @@ class SymbolicPolicy:
         self.expressions = dict(expressions)
         self._funcs = [e.evaluate for e in self.expressions.values()]
         self._scalars = [e.scalar() for e in self.expressions.values()]
+        self._rng = np.random.default_rng(0)  # predict(deterministic=False) only
 
     # --- construction -------------------------------------------------------------------
     @classmethod
@@ -251,7 +268,9 @@ class SymbolicPolicy:
     def raw(self, obs: np.ndarray) -> np.ndarray:
         """Formula values, shape (n_states, n_formulas)."""
         x = self._columns(np.atleast_2d(np.asarray(obs, dtype=np.float64)))
-        return np.stack([np.broadcast_to(f(x), (x.shape[0],)) for f in self._funcs], axis=1)
+        out = np.stack([np.broadcast_to(f(x, self.semantics), (x.shape[0],))
+                        for f in self._funcs], axis=1)
+        return np.where(np.isnan(out), 0.0, out) if self.semantics == "dsp" else out
 
     def probs(self, obs: np.ndarray) -> np.ndarray:
         """Action probabilities, (K,) for one observation or (n, K) for a batch."""
@@ -290,6 +309,8 @@ class SymbolicPolicy:
         if x.shape != (self.width,) and not (self.obs_dim is None and x.ndim == 1
                                              and x.shape[0] > self.width):
             raise ValueError(f"observation must have shape ({self.width},), got {x.shape}")
+        if self.semantics != "protected":
+            return self.raw(x)[0].tolist()
         values = x.tolist()
         return [f(values) for f in self._scalars]
 
@@ -301,7 +322,7 @@ class SymbolicPolicy:
         """:meth:`normalise` of one state's formula values in plain floats, bit for bit
         (tests/test_symbolic_policy.py): a rollout step without a dozen numpy calls."""
         raw = self._values(obs)
-        if len(raw) >= 7 or not all(math.isfinite(v) for v in raw):
+        if len(raw) >= 7 or self.outputs == "logits" or not all(math.isfinite(v) for v in raw):
             return self.normalise(np.array([raw]))[0]
         eps = self.prob_eps
         if self.prob_rule == "paper":
@@ -327,10 +348,37 @@ class SymbolicPolicy:
             return int(np.argmax(self._probs_one(obs)))
         return self._gaussian_from_raw(self._one(obs))[0][0]
 
+    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
+                deterministic: bool = False) -> tuple[np.ndarray, None]:
+        """SB3's ``predict`` on a batch (n, d) or one observation (d,): (actions, None).
+
+        Box actions are clipped to the bounds (as a deployed controller); sampling uses the
+        policy's own generator (seeded 0 at construction). ``state``/``episode_start`` are
+        accepted for SB3's interface and ignored: a formula has no memory."""
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        raw = self.raw(obs)
+        if self.discrete:
+            p = self.normalise(raw)
+            if deterministic:
+                actions = np.argmax(p, axis=1)
+            else:
+                c = np.cumsum(p, axis=1)
+                u = self._rng.random(len(p))[:, None] * c[:, -1:]
+                actions = np.minimum((c <= u).sum(axis=1), self.n - 1)
+        else:
+            mean, std = self._gaussian_from_raw(raw)
+            actions = mean if deterministic else mean + std * self._rng.standard_normal(
+                mean.shape)
+            actions = np.clip(actions, self.low, self.high)
+        return (actions[0] if single else actions), None
+
     # --- exports ----------------------------------------------------------------------------
     def __str__(self) -> str:
         lines = [f"{name} = {expr}" for name, expr in self.expressions.items()]
-        if self.discrete and self.outputs == "remainder":
+        if self.discrete and self.outputs == "logits":
+            lines.append(f"pi = softmax({', '.join(self.expressions)}, 0)")
+        elif self.discrete and self.outputs == "remainder":
             fitted = " - ".join(self.expressions)
             lines.append(f"pi(a{self.n - 1}) = 1 - {fitted}")
         return "\n".join(lines)
@@ -340,9 +388,13 @@ class SymbolicPolicy:
         def head(name: str) -> str:
             kind, k = name[:-1].split("(a")
             sub = k if len(k) == 1 else f"{{{k}}}"
-            return {"pi": r"\pi", "mu": r"\mu", "sigma": r"\sigma"}[kind] + f"(a_{sub})"
+            return {"pi": r"\pi", "mu": r"\mu", "sigma": r"\sigma",
+                    "logit": r"\operatorname{logit}"}[kind] + f"(a_{sub})"
 
         out = [f"{head(name)} = {expr.latex()}" for name, expr in self.expressions.items()]
+        if self.discrete and self.outputs == "logits":
+            out.append(r"\pi = \operatorname{softmax}(" + ", ".join(
+                head(name) for name in self.expressions) + ", 0)")
         if self.discrete and self.outputs == "remainder":
             fitted = " - ".join(head(name) for name in self.expressions)
             out.append(f"{head(f'pi(a{self.n - 1})')} = 1 - {fitted}")
@@ -356,6 +408,8 @@ class SymbolicPolicy:
                 "expressions": {k: e.to_json() for k, e in self.expressions.items()}}
         if self.obs_dim is None:
             data["obs_dim"] = None
+        if self.semantics != "protected":
+            data["semantics"] = self.semantics
         return data
 
     @classmethod
@@ -392,12 +446,16 @@ class SymbolicPolicy:
                 raise UserError(f"formula {k}: {exc}") from None
         return cls(exprs, discrete, n, outputs=outputs, prob_rule=data["prob_rule"],
                    prob_eps=data["prob_eps"], std_floor=data["std_floor"], low=data["low"],
-                   high=data["high"], obs_dim=data.get("obs_dim", -1))
+                   high=data["high"], obs_dim=data.get("obs_dim", -1),
+                   semantics=_semantics(data))
 
     def python(self) -> str:
         """Source of a standalone module (numpy only): ``probs(obs)`` (discrete) or
         ``gaussian(obs)`` (continuous), and ``act(obs, rng=None)``. Every value written into
         it is a checked bool, int or finite float, or a string written with ``repr``."""
+        if self.semantics != "protected":
+            raise UserError("the python export writes protected semantics only; this policy "
+                            f"uses '{self.semantics}' (export it as JSON)")
         parts, names = [], []
         for i, expr in enumerate(self.expressions.values()):
             src = expr.python(name=f"_f{i}")
@@ -430,6 +488,14 @@ def _row_sum(values: list[float]) -> float:
     for v in values:
         total += v
     return total
+
+
+def _semantics(data: dict[str, Any]) -> str:
+    """The ``semantics`` of a policy.json (files before it existed are protected)."""
+    value = data.get("semantics", "protected")
+    if value not in SEMANTICS:
+        raise UserError(f"unknown policy semantics {value!r}; valid: {', '.join(SEMANTICS)}")
+    return value
 
 
 _RAW = '''
