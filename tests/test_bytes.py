@@ -56,25 +56,25 @@ EXPECTED = {
         "model.pt": "d37051b51f7a2ca0",
         "summary.json": "6f87507292224abe",
         "policy.json": "d647f4861bfb41c6",
-        "sr_fits.csv": "f8205d3551f03279",
+        "sr_fits.csv": "32b2d8211aa7d448",
     },
     "s-reinforce-worker": {
         "metrics.csv": "eaf246c67ac34b69",
         "model.pt": "d37051b51f7a2ca0",
         "summary.json": "6f87507292224abe",
         "policy.json": "d647f4861bfb41c6",
-        "sr_fits.csv": "f8205d3551f03279",
+        "sr_fits.csv": "32b2d8211aa7d448",
     },
     "s-reinforce-gaussian": {
         "metrics.csv": "0f0377e9c49b5b85",
         "model.pt": "909890bf5cbf9c2a",
-        "summary.json": "0f8347b1ff576e61",
-        "policy.json": "8fe3167cbdc0d8dd",
-        "sr_fits.csv": "3ce664d2b295c677",
+        "summary.json": "8667b2500ceeead3",
+        "policy.json": "0b77fee29b883690",
+        "sr_fits.csv": "9c2d42554015f0a6",
     },
     "chem-s-release": {
         "iterations.csv": "426f4b2e1da88b51",
-        "formulas.json": "27bd1ec35fedff6d",
+        "formulas.json": "3d5c6279a99a46ac",
         "samples_after.csv": "d65ac55e9e16ef00",
     },
 }
@@ -154,8 +154,9 @@ def test_a_checkpoint_written_before_the_distiller_resumes_to_the_same_bytes(tmp
     assert main(["train", "--resume", str(run_dir), "--quiet"]) == 0
     found = {"metrics.csv": _digest((run_dir / "metrics.csv").read_bytes()),
              "policy.json": _digest((run_dir / "policy.json").read_bytes()),
-             "sr_fits.csv": _digest((run_dir / "sr_fits.csv").read_bytes()),
              "model.pt": _digest(_tensors(run_dir / "model.pt"))}
+    # sr_fits.csv is left out: its rows up to episode 24 were written by the old code, whose
+    # formula column printed constants unfolded (issue 14 folds them for display only)
     assert found == {k: EXPECTED["s-reinforce-inline"][k] for k in found}
 
 
