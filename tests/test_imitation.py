@@ -201,7 +201,7 @@ def test_distill_teacher_api_returns_a_policy_that_drives():
 
 
 def test_a_run_directory_is_a_teacher_and_final_distill_gives_the_same_formula(tmp_path):
-    from sreinforce.algorithms.base import Agent
+    from sreinforce.algorithms import load
     from sreinforce.imitation import final_distill
 
     run = tmp_path / "run"
@@ -213,7 +213,7 @@ def test_a_run_directory_is_a_teacher_and_final_distill_gives_the_same_formula(t
     assert main(["distill", "--teacher", str(run)] + flags) == 0
     written = json.loads((run / "distill" / "policy.json").read_text())
     cfg = DistillConfig(rounds=1, **TINY)
-    policy, report = final_distill(Agent.load(run), cfg)
+    policy, report = final_distill(load(run), cfg)
     assert policy.to_json() == written  # same seed, same formula
     assert report["teacher"]["kind"] == "run" and report["teacher"]["episodes"] == 5
 

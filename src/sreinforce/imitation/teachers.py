@@ -121,11 +121,11 @@ def _check_shapes(teacher_obs: gym.Space, teacher_act: gym.Space, env: gym.Env,
 
 
 def _run_teacher(run_dir: Path, env_id: str | None) -> Teacher:
-    from sreinforce.algorithms.base import Agent
+    from sreinforce.algorithms import load
 
     if not (run_dir / "config.json").exists():
         raise UserError(f"teacher '{run_dir}' is a directory without config.json (not a run)")
-    agent = Agent.load(run_dir)
+    agent = load(run_dir)
     if env_id is not None and env_id != agent.config.env:
         raise UserError(f"teacher '{run_dir}' was trained on '{agent.config.env}', not "
                         f"'{env_id}'")
@@ -134,7 +134,7 @@ def _run_teacher(run_dir: Path, env_id: str | None) -> Teacher:
 
 def teacher_from_agent(agent: Any, name: str | None = None) -> Teacher:
     """An agent of ours (anything with ``net``: a `PolicyNet`, ``config.env`` and
-    ``_make_env``) as a teacher: softmax probabilities / logits, or the Gaussian's mean."""
+    ``make_env``) as a teacher: softmax probabilities / logits, or the Gaussian's mean."""
     import torch
 
     net = agent.net
@@ -148,7 +148,7 @@ def teacher_from_agent(agent: Any, name: str | None = None) -> Teacher:
         with torch.no_grad():
             return net(torch.as_tensor(x, dtype=torch.float32))[0].numpy()
 
-    return Teacher(name or f"{agent.config.algo} agent", agent.config.env, agent._make_env,
+    return Teacher(name or f"{agent.config.algo} agent", agent.config.env, agent.make_env,
                    targets, logits if net.discrete else None,
                    None if net.discrete else targets,
                    info={"kind": "run", "algo": agent.config.algo,

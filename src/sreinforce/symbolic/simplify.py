@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from sreinforce.symbolic.expression import Call, Const, Node
 from sreinforce.symbolic.functions import PROTECT_EPS, implementations
+from sreinforce.symbolic.nodes import Call, Const, Node
 
 
 def fold_constants(node: Node) -> Node:
