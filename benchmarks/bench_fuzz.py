@@ -18,7 +18,7 @@ import numpy as np
 from hypothesis import given, settings
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from fuzzing import (  # noqa: E402
+from fuzzing import (
     OUTCOMES,
     SENTINEL_CALLS,
     check_formula,
@@ -27,7 +27,7 @@ from fuzzing import (  # noqa: E402
     install_sentinel,
     policy_docs,
 )
-from strategies import INPUT_BOUND, N_FEATURES, trees  # noqa: E402
+from strategies import INPUT_BOUND, N_FEATURES, trees
 
 from sreinforce.policies.symbolic import SymbolicPolicy
 from sreinforce.symbolic.expression import Expression

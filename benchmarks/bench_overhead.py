@@ -22,7 +22,7 @@ from pathlib import Path
 from sreinforce.algorithms import registry
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from record import write  # noqa: E402  (benchmarks/ is not a package)
+from record import write
 
 
 def run(algo: str, out: Path, episodes: int, seed: int, **overrides) -> dict:

@@ -28,7 +28,7 @@ from sreinforce.algorithms.rollout import episode_seed
 from sreinforce.envs import make_env
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from record import write  # noqa: E402  (benchmarks/ is not a package)
+from record import write
 
 
 def ours(episodes: int) -> float:

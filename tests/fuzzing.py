@@ -76,7 +76,7 @@ def check_formula(text: str) -> str | None:
         if "\n" in str(exc):
             return f"multi-line error for {text[:60]!r}"
         expr = None
-    except Exception as exc:  # noqa: BLE001 - any other type is the failure we look for
+    except Exception as exc:
         return f"{type(exc).__name__} for {text[:60]!r}: {str(exc)[:80]}"
     if len(SENTINEL_CALLS) != before:
         return f"code executed for {text[:60]!r}"
@@ -193,7 +193,7 @@ def check_policy_doc(doc) -> str | None:
             if "\n" in str(exc):
                 return f"multi-line error: {str(exc)[:80]!r}"
             return None if len(SENTINEL_CALLS) == before else "code executed while loading"
-        except Exception as exc:  # noqa: BLE001 - any other type is a failure
+        except Exception as exc:
             return f"{type(exc).__name__} on load: {str(exc)[:100]}"
         module_path = Path(tmp) / "exported_policy.py"
         try:
@@ -212,7 +212,7 @@ def check_policy_doc(doc) -> str | None:
                 got, want = module.probs(obs), policy.probs(obs)
             else:
                 got, want = module.gaussian(obs)[0], policy.gaussian(obs)[0]
-        except Exception as exc:  # noqa: BLE001
+        except Exception as exc:
             return f"{type(exc).__name__} on export/import: {str(exc)[:100]}"
         finally:
             sys.modules.pop("exported_policy_fuzz", None)

@@ -8,15 +8,15 @@ import torch
 
 pytest.importorskip("rdkit")
 
-from sreinforce.chem.config import ReleaseConfig  # noqa: E402
-from sreinforce.chem.evaluate import describe  # noqa: E402
-from sreinforce.chem.generator import GeneratorConfig, StackGRU, stack_update  # noqa: E402
-from sreinforce.chem.molecules import FP_BITS, fingerprint_of, parse  # noqa: E402
-from sreinforce.chem.predictor import LogPPredictor, PredictorConfig  # noqa: E402
-from sreinforce.chem.pretrain import pretrain_predictor  # noqa: E402
-from sreinforce.chem.reward import logp_reward  # noqa: E402
-from sreinforce.chem.state import prefix_states  # noqa: E402
-from sreinforce.chem.vocab import (  # noqa: E402
+from sreinforce.chem.config import ReleaseConfig
+from sreinforce.chem.evaluate import describe
+from sreinforce.chem.generator import GeneratorConfig, StackGRU, stack_update
+from sreinforce.chem.molecules import FP_BITS, fingerprint_of, parse
+from sreinforce.chem.predictor import LogPPredictor, PredictorConfig
+from sreinforce.chem.pretrain import pretrain_predictor
+from sreinforce.chem.reward import logp_reward
+from sreinforce.chem.state import prefix_states
+from sreinforce.chem.vocab import (
     N_TOKENS,
     TOKENS,
     decode,
@@ -24,7 +24,7 @@ from sreinforce.chem.vocab import (  # noqa: E402
     load_corpus,
     pad_batch,
 )
-from sreinforce.errors import UserError  # noqa: E402
+from sreinforce.errors import UserError
 
 TINY = GeneratorConfig(hidden=32, stack_width=4, stack_depth=8, embedding=16, max_length=60)
 

@@ -5,11 +5,11 @@ import pytest
 
 pytest.importorskip("rdkit")
 
-from rdkit import DataStructs  # noqa: E402
-from rdkit.Chem import rdFingerprintGenerator  # noqa: E402
+from rdkit import DataStructs
+from rdkit.Chem import rdFingerprintGenerator
 
-from sreinforce.chem import metrics  # noqa: E402
-from sreinforce.chem.molecules import parse  # noqa: E402
+from sreinforce.chem import metrics
+from sreinforce.chem.molecules import parse
 
 
 def tanimoto(a, b):

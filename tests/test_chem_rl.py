@@ -6,16 +6,16 @@ import torch
 
 pytest.importorskip("rdkit")
 
-from sreinforce.chem.config import ReleaseConfig  # noqa: E402
-from sreinforce.chem.generator import GeneratorConfig, StackGRU  # noqa: E402
-from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy  # noqa: E402
-from sreinforce.chem.train import (  # noqa: E402
+from sreinforce.chem.config import ReleaseConfig
+from sreinforce.chem.generator import GeneratorConfig, StackGRU
+from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy
+from sreinforce.chem.train import (
     discounted_weights,
     finetune,
     replay_batch,
 )
-from sreinforce.chem.vocab import INDEX, N_TOKENS  # noqa: E402
-from sreinforce.symbolic.expression import Const, Expression, Var  # noqa: E402
+from sreinforce.chem.vocab import INDEX, N_TOKENS
+from sreinforce.symbolic.expression import Const, Expression, Var
 
 TINY = GeneratorConfig(hidden=16, stack_width=4, stack_depth=8, embedding=8, max_length=8)
 

@@ -5,9 +5,9 @@ import pytest
 
 pytest.importorskip("rdkit")
 
-from sreinforce.chem.grammar import FEATURES, NUMERIC, GrammarTracker  # noqa: E402
-from sreinforce.chem.molecules import FP_BITS, parse  # noqa: E402
-from sreinforce.chem.state import DESIGNS, StateTracker, feature_names, prefix_states  # noqa: E402
+from sreinforce.chem.grammar import FEATURES, NUMERIC, GrammarTracker
+from sreinforce.chem.molecules import FP_BITS, parse
+from sreinforce.chem.state import DESIGNS, StateTracker, feature_names, prefix_states
 
 
 @pytest.fixture(scope="module")

@@ -170,7 +170,7 @@ _UNPROTECTED_SOURCES = {
 _UNPROTECTED: dict[str, Callable[..., np.ndarray]] = dict(_IMPLS)
 for _name, _source in _UNPROTECTED_SOURCES.items():
     _namespace = {"np": np}
-    exec(_source, _namespace)  # noqa: S102 - our own constant source text
+    exec(_source, _namespace)
     _UNPROTECTED[_name] = _namespace[f"_{_name}"]
 
 SEMANTICS = ("protected", "dsp")
