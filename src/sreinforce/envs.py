@@ -41,6 +41,15 @@ def _import_module_of(env_id: str) -> str:
     return name
 
 
+def run_env(env_id: str, env_kwargs: dict[str, Any] | None = None, max_episode_steps: int = 0,
+            render_mode: str | None = None) -> gym.Env:
+    """The env of a run: its id, kwargs and step limit (0 = the env's own)."""
+    kwargs = dict(env_kwargs or {})
+    if max_episode_steps:
+        kwargs["max_episode_steps"] = max_episode_steps
+    return make_env(env_id, env_kwargs=kwargs, render_mode=render_mode)
+
+
 def make_env(env_id: str, seed: int | None = None,
              env_kwargs: dict[str, Any] | None = None,
              render_mode: str | None = None) -> gym.Env:

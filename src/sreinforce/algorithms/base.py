@@ -40,7 +40,7 @@ from sreinforce.algorithms.rollout import (
 )
 from sreinforce.algorithms.rundir import CHECKPOINT, RunDir
 from sreinforce.config import Config, build, from_preset
-from sreinforce.envs import make_env, space_info
+from sreinforce.envs import run_env, space_info
 from sreinforce.errors import UserError
 from sreinforce.policies.nn import PolicyNet, ValueNet
 from sreinforce.runio import FORMAT_VERSION
@@ -87,10 +87,7 @@ class Agent:
     def make_env(self, render_mode: str | None = None):
         """A fresh env of this run's config (id, kwargs, step limit)."""
         c = self.config
-        kwargs = dict(c.env_kwargs)
-        if c.max_episode_steps:
-            kwargs["max_episode_steps"] = c.max_episode_steps
-        return make_env(c.env, env_kwargs=kwargs, render_mode=render_mode)
+        return run_env(c.env, c.env_kwargs, c.max_episode_steps, render_mode)
 
     # --- the three hooks ----------------------------------------------------------------
     def _sampler(self, episode: int) -> tuple[str, Any]:

@@ -45,7 +45,7 @@ from sreinforce.algorithms.rollout import evaluate
 from sreinforce.algorithms.rundir import RunDir
 from sreinforce.algorithms.vec_env import VecEnv
 from sreinforce.config import PPO_DEFAULTS, Config, from_preset
-from sreinforce.envs import make_env, space_info
+from sreinforce.envs import run_env, space_info
 from sreinforce.errors import Interrupted, UserError
 from sreinforce.policies.actor_critic import (
     ActorCritic,
@@ -113,10 +113,7 @@ class PPO:
     def make_env(self, render_mode: str | None = None):
         """A fresh env of this run's config (id, kwargs, step limit), as ``Agent.make_env``."""
         c = self.config
-        kwargs = dict(c.env_kwargs)
-        if c.max_episode_steps:
-            kwargs["max_episode_steps"] = c.max_episode_steps
-        return make_env(c.env, env_kwargs=kwargs, render_mode=render_mode)
+        return run_env(c.env, c.env_kwargs, c.max_episode_steps, render_mode)
 
     def _numpy_policy(self) -> NumpyActorCritic:
         return NumpyActorCritic(self.net, self.obs_norm.frozen())

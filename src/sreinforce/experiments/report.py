@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from sreinforce.envs import make_env
+from sreinforce.envs import run_env
 from sreinforce.errors import UserError
 from sreinforce.experiments.ppo_report import ppo_section
 from sreinforce.experiments.ppo_report import render as render_ppo
@@ -142,10 +142,7 @@ def best_symbolic(group: list[dict[str, Any]]) -> dict[str, Any] | None:
 
 # --- evaluation on a fresh block ----------------------------------------------------------------
 def _env_of(config: dict[str, Any]):
-    kwargs = dict(config.get("env_kwargs") or {})
-    if config.get("max_episode_steps"):
-        kwargs["max_episode_steps"] = config["max_episode_steps"]
-    return make_env(config["env"], env_kwargs=kwargs)
+    return run_env(config["env"], config.get("env_kwargs"), config.get("max_episode_steps") or 0)
 
 
 def evaluate_formulas(policy: Any, config: dict[str, Any], episodes: int,
