@@ -49,15 +49,16 @@ class Primitive:
 
 
 def _sym_div(sp: Any, a: Any, b: Any) -> Any:
-    return sp.Piecewise((a / b, sp.Abs(b) > PROTECT_EPS), (sp.Integer(1), True))
+    return sp.Piecewise((a / b, sp.Abs(b) > PROTECT_EPS), (sp.Integer(1), True), evaluate=False)
 
 
 def _sym_inv(sp: Any, x: Any) -> Any:
-    return sp.Piecewise((1 / x, sp.Abs(x) > PROTECT_EPS), (sp.Integer(0), True))
+    return sp.Piecewise((1 / x, sp.Abs(x) > PROTECT_EPS), (sp.Integer(0), True), evaluate=False)
 
 
 def _sym_log(sp: Any, x: Any) -> Any:
-    return sp.Piecewise((sp.log(sp.Abs(x)), sp.Abs(x) > PROTECT_EPS), (sp.Integer(0), True))
+    return sp.Piecewise((sp.log(sp.Abs(x)), sp.Abs(x) > PROTECT_EPS), (sp.Integer(0), True),
+                        evaluate=False)
 
 
 _DEFS: list[tuple[str, int, str, str | None, Callable[..., Any]]] = [
@@ -102,9 +103,9 @@ _DEFS: list[tuple[str, int, str, str | None, Callable[..., Any]]] = [
         lambda sp, x: sp.exp(sp.Min(x, sp.Float(EXP_CLIP))),
     ),
     ("min", 2, "def _min(a, b):\n    return np.minimum(a, b)\n", None,
-     lambda sp, a, b: sp.Min(a, b)),
+     lambda sp, a, b: sp.Min(a, b, evaluate=False)),
     ("max", 2, "def _max(a, b):\n    return np.maximum(a, b)\n", None,
-     lambda sp, a, b: sp.Max(a, b)),
+     lambda sp, a, b: sp.Max(a, b, evaluate=False)),
 ]
 
 # Scalar twins (Python floats, math module) for per-step evaluation in rollouts: the same rules
