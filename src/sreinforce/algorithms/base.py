@@ -17,7 +17,6 @@ from typing import Any
 import numpy as np
 import torch
 
-from sreinforce import __version__
 from sreinforce.algorithms.callbacks import (
     Callback,
     Checkpoints,
@@ -38,7 +37,7 @@ from sreinforce.algorithms.rollout import (
     evaluate,
     rollout,
 )
-from sreinforce.algorithms.rundir import CHECKPOINT, RunDir
+from sreinforce.algorithms.rundir import CHECKPOINT, RunDir, config_record
 from sreinforce.config import Config, build, from_preset
 from sreinforce.envs import run_env, space_info
 from sreinforce.errors import UserError
@@ -249,9 +248,7 @@ class Agent:
         return None
 
     def config_record(self) -> dict[str, Any]:
-        return {"format_version": FORMAT_VERSION, "sreinforce_version": __version__,
-                "config": self.config.to_dict(), "space": self.space.to_dict(),
-                "torch_version": torch.__version__}
+        return config_record(self.config, self.space)
 
     # --- results ----------------------------------------------------------------------------
     def policy(self, kind: str = "nn") -> Any:
