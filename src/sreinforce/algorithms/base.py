@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from sreinforce import __version__
 from sreinforce.algorithms.callbacks import (
     Callback,
     Checkpoints,
@@ -37,7 +38,7 @@ from sreinforce.algorithms.rollout import (
     evaluate,
     rollout,
 )
-from sreinforce.algorithms.rundir import CHECKPOINT, RunDir, config_record
+from sreinforce.algorithms.rundir import CHECKPOINT, RunDir
 from sreinforce.config import Config, build, from_preset
 from sreinforce.envs import run_env, space_info
 from sreinforce.errors import UserError
@@ -248,7 +249,9 @@ class Agent:
         return None
 
     def config_record(self) -> dict[str, Any]:
-        return config_record(self.config, self.space)
+        return {"format_version": FORMAT_VERSION, "sreinforce_version": __version__,
+                "config": self.config.to_dict(), "space": self.space.to_dict(),
+                "torch_version": torch.__version__}
 
     # --- results ----------------------------------------------------------------------------
     def policy(self, kind: str = "nn") -> Any:

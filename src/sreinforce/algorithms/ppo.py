@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from sreinforce import __version__
 from sreinforce.algorithms.callbacks import StopOnSigint
 from sreinforce.algorithms.optim import FlatAdam
 from sreinforce.algorithms.ppo_losses import (
@@ -41,7 +42,7 @@ from sreinforce.algorithms.ppo_losses import (
     ppo_loss_grad,
 )
 from sreinforce.algorithms.rollout import evaluate
-from sreinforce.algorithms.rundir import RunDir, config_record
+from sreinforce.algorithms.rundir import RunDir
 from sreinforce.algorithms.vec_env import VecEnv
 from sreinforce.config import PPO_DEFAULTS, Config, from_preset
 from sreinforce.envs import run_env, space_info
@@ -404,7 +405,9 @@ class PPO:
         write_json(config_path, self.config_record())
 
     def config_record(self) -> dict[str, Any]:
-        return config_record(self.config, self.space)
+        return {"format_version": FORMAT_VERSION, "sreinforce_version": __version__,
+                "config": self.config.to_dict(), "space": self.space.to_dict(),
+                "torch_version": torch.__version__}
 
     # --- results -------------------------------------------------------------------------
     def policy(self, kind: str = "nn") -> Any:

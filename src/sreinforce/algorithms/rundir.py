@@ -14,7 +14,6 @@ from typing import Any
 
 import torch
 
-from sreinforce import __version__
 from sreinforce.config import Config
 from sreinforce.errors import UserError
 from sreinforce.runio import (
@@ -156,10 +155,3 @@ def save_weights(path: Path, weights: dict[str, torch.Tensor]) -> None:
 def load_config(run_dir: str | Path) -> Config:
     """The resolved config of the run in ``run_dir``."""
     return RunDir(run_dir).read_config()
-
-
-def config_record(config: Config, space: Any) -> dict[str, Any]:
-    """config.json's content: formats, versions, the resolved config and the spaces."""
-    return {"format_version": FORMAT_VERSION, "sreinforce_version": __version__,
-            "config": config.to_dict(), "space": space.to_dict(),
-            "torch_version": torch.__version__}
