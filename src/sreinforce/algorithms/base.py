@@ -4,8 +4,9 @@ One loop, three hooks: ``_sampler(E)`` picks the policy that samples episode E, 
 logp, G)`` gives the loss and its gradient d loss / d logp (the network back-propagates it),
 ``_after_update(E, traj)`` runs after the optimizer step.
 REINFORCE uses the defaults; S-REINFORCE (s_reinforce.py) overrides them with Algorithm 1.
-Files are :class:`~sreinforce.algorithms.rundir.RunDir`'s job; what happens after each
-episode besides training (logs, progress, checkpoints, user ``callback=``) is callbacks.py's.
+Files are :class:`~sreinforce.algorithms.rundir.RunDir`'s job, the loop around the episodes
+(run directory, side outputs, user ``callback=``, the end of a call) is training.py's, shared
+with PPO; what happens after each episode besides training is callbacks.py's.
 """
 
 from __future__ import annotations
@@ -17,30 +18,19 @@ from typing import Any
 import numpy as np
 import torch
 
-from sreinforce import __version__
-from sreinforce.algorithms.callbacks import (
-    Callback,
-    Checkpoints,
-    CsvLogs,
-    Progress,
-    SideOutput,
-    StopOnSigint,
-    TensorBoard,
-    user_callbacks,
-)
+from sreinforce.algorithms.callbacks import Callback, CsvLogs, Progress, SideOutput
 from sreinforce.algorithms.losses import mc_loss_grad, normalize, returns_to_go
 from sreinforce.algorithms.optim import FlatAdam
 from sreinforce.algorithms.rollout import (
-    EVAL_SEED_BASE,
     Trajectory,
     episode_rng,
     episode_seed,
-    evaluate,
     rollout,
 )
 from sreinforce.algorithms.rundir import CHECKPOINT, RunDir
-from sreinforce.config import Config, build, from_preset
-from sreinforce.envs import run_env, space_info
+from sreinforce.algorithms.training import Learner
+from sreinforce.config import Config, build
+from sreinforce.envs import space_info
 from sreinforce.errors import UserError
 from sreinforce.policies.nn import PolicyNet, ValueNet
 from sreinforce.runio import FORMAT_VERSION
@@ -48,7 +38,7 @@ from sreinforce.runio import FORMAT_VERSION
 FINAL_WINDOW = 50  # final_return = mean of the last 50 training returns
 
 
-class Agent:
+class Agent(Learner):
     """Base agent. ``learn`` may be called repeatedly: the episode counter continues (like
     SB3's ``reset_num_timesteps=False``), so the second call trains episodes E+1..E+N."""
 
@@ -76,18 +66,6 @@ class Agent:
         self.episode = 0
         self.returns: list[float] = []
         self.wall_seconds = 0.0
-        self.run_dir: Path | None = None  # the run directory this agent trains (or trained) into
-        self._run: RunDir | None = None  # that directory with its open logs, during learn
-
-    # --- construction -----------------------------------------------------------------
-    @classmethod
-    def from_preset(cls, name: str, **overrides: Any) -> Agent:
-        return cls(config=from_preset(name, algo=cls.algo, **overrides))
-
-    def make_env(self, render_mode: str | None = None):
-        """A fresh env of this run's config (id, kwargs, step limit)."""
-        c = self.config
-        return run_env(c.env, c.env_kwargs, c.max_episode_steps, render_mode)
 
     # --- the three hooks ----------------------------------------------------------------
     def _sampler(self, episode: int) -> tuple[str, Any]:
@@ -182,40 +160,21 @@ class Agent:
         n = self.config.episodes if episodes is None else int(episodes)
         if n <= 0:
             raise UserError(f"episodes must be > 0, got {n}")
-        first, last = self.episode + 1, self.episode + n
-        hooks = user_callbacks(callback)
-        run = self._open_run(Path(out), force) if out is not None else None
-        outputs: list[SideOutput] = []
-        start = time.perf_counter()
-        try:
-            if run is not None:
-                outputs.append(CsvLogs(run.logs))
-                if self.config.tensorboard:
-                    outputs.append(TensorBoard(run.path))
-            outputs += [Progress(n, self.returns, FINAL_WINDOW, progress), *hooks]
-            if run is not None:
-                outputs += [StopOnSigint(run.path),
-                            Checkpoints(self.config.checkpoint_every, last)]
-            for episode in range(first, last + 1):
-                result = self._train_or_checkpoint(episode)
-                self.episode = episode
-                self.returns.append(result["row"]["return"])
-                if not all(o.step(self, result) is not False for o in outputs):
-                    break  # a callback asked to stop: finish as a completed call
-            self._finish_training()
-            self.wall_seconds += time.perf_counter() - start
-            if run is not None:
-                self.save(run.path)
-        finally:
-            for o in outputs:
-                o.close()
-            if run is not None:
-                run.close_logs()
-            self._run = None
-            self._close_logs()
-        if run is not None:
-            run.write_summary(self.summary())
+        self._train(self.episode + 1, self.episode + n, out, force, progress, callback,
+                    self._step)
         return self
+
+    def _step(self, episode: int) -> dict[str, Any]:
+        result = self._train_or_checkpoint(episode)
+        self.episode = episode
+        self.returns.append(result["row"]["return"])
+        return result
+
+    def _log_output(self, run: RunDir) -> SideOutput:
+        return CsvLogs(run.logs)
+
+    def _progress_output(self, steps: int, enabled: bool) -> SideOutput:
+        return Progress(steps, self.returns, FINAL_WINDOW, enabled)
 
     def _train_or_checkpoint(self, episode: int) -> dict[str, Any]:
         """One episode; an env error (UserError) in a run directory checkpoints first."""
@@ -228,49 +187,12 @@ class Agent:
             raise UserError(f"{exc}; checkpoint of episode {self.episode} saved, "
                             f"resume with: sreinforce train --resume {self._run.path}") from None
 
-    def _open_run(self, out_dir: Path, force: bool) -> RunDir:
-        """The run directory for this call, guarded and with its logs open."""
-        own = self.run_dir is not None and self.run_dir.resolve() == out_dir.resolve()
-        run = RunDir(out_dir)
-        run.prepare(self.config_record(), own, force)
-        run.open_logs()
-        self.run_dir, self._run = out_dir, run
-        self._open_logs(run)
-        return run
-
-    def _finish_training(self) -> None:
-        return None
-
-    def _open_logs(self, run: RunDir) -> None:
-        """Open the algorithm's own logs in ``run`` (``run.open_log``)."""
-        return None
-
-    def _close_logs(self) -> None:
-        return None
-
-    def config_record(self) -> dict[str, Any]:
-        return {"format_version": FORMAT_VERSION, "sreinforce_version": __version__,
-                "config": self.config.to_dict(), "space": self.space.to_dict(),
-                "torch_version": torch.__version__}
-
     # --- results ----------------------------------------------------------------------------
     def policy(self, kind: str = "nn") -> Any:
         """The rollout policy ``kind`` ('nn'; S-REINFORCE adds 'symbolic')."""
         if kind != "nn":
             raise UserError(f"this run has no '{kind}' policy (it was trained with {self.algo})")
         return self.net.numpy_policy()
-
-    def policies(self) -> dict[str, Any]:
-        """Every policy the agent has now, by kind (what EvalCallback evaluates)."""
-        return {"nn": self.policy("nn")}
-
-    def evaluate(self, episodes: int | None = None, greedy: bool = False,
-                 policy: Any = None, seed: int | None = None,
-                 seed_base: int = EVAL_SEED_BASE) -> dict[str, Any]:
-        """Mean/std return over fresh episodes (env seeds seed_base+i), sampling or greedy."""
-        n = self.config.eval_episodes if episodes is None else episodes
-        return evaluate(self.env, policy or self.policy("nn"), n, greedy,
-                        seed=self.config.seed if seed is None else seed, seed_base=seed_base)
 
     def summary(self) -> dict[str, Any]:
         c = self.config
@@ -322,28 +244,6 @@ class Agent:
 
     def _restore_extra(self, extra: dict[str, Any]) -> None:
         return None
-
-    def _files(self, out_dir: str | Path | None) -> RunDir:
-        """The run being trained (with its open logs) when ``out_dir`` is it or None, else a
-        bare RunDir of ``out_dir`` (default: the run directory of the last ``learn``)."""
-        run = self._run
-        if run is not None and (out_dir is None or Path(out_dir).resolve() == run.path.resolve()):
-            return run
-        out_dir = out_dir if out_dir is not None else self.run_dir
-        if out_dir is None:
-            raise UserError("no run directory: pass one, or learn(out=...) first")
-        return RunDir(out_dir)
-
-    def checkpoint(self, out_dir: str | Path | None = None) -> None:
-        """Write ``checkpoint.pt`` atomically (default: into the run being trained), with the
-        byte size of every log it matches."""
-        self._files(out_dir).write_checkpoint(self.state())
-
-    def save(self, out_dir: str | Path | None = None) -> None:
-        """config.json, model.pt (the state_dict) and a final checkpoint."""
-        files = self._files(out_dir)
-        files.write_model(self.weights(), self.config_record())
-        files.write_checkpoint(self.state())
 
     @classmethod
     def load(cls, run_dir: str | Path) -> Agent:

@@ -5,11 +5,13 @@ The public hook (SB3 users know it as ``callback=``)::
     def callback(agent, row) -> bool | None
 
 is called after every episode, once ``row`` (that episode's metrics.csv row, a dict) is
-written; ``agent.episode`` is the episode just trained. Returning ``False`` stops training
-cleanly: ``learn`` ends as a finished call does (the last due formula installed, checkpoint,
-model.pt, policy.json and summary.json written) and returns the agent; ``sreinforce train``
-exits 0. Any other return value continues. Pass one callable or a list to
-``learn(callback=...)``.
+written; ``agent.episode`` is the episode just trained. PPO and S-PPO call it after every
+update instead, with that update's updates.csv row; ``agent.update`` is the update just
+trained (``agent.clock`` names the counter: "episode" or "update"). Returning ``False``
+stops training cleanly: ``learn`` ends as a finished call does (the last due formula
+installed, checkpoint, model.pt, policy.json and summary.json written) and returns the
+agent; ``sreinforce train`` exits 0. Any other return value continues. Pass one callable or
+a list to ``learn(callback=...)``.
 
 :class:`EvalCallback` is the first one shipped. The loop's own side outputs (CSV logs,
 TensorBoard, the progress bar, periodic and Ctrl-C checkpoints) are :class:`SideOutput`
@@ -36,8 +38,14 @@ VALIDATION_SEED_BASE = 20_000  # EvalCallback's env seeds: neither training's no
 EVALUATIONS_COLUMNS = ("episode", "policy", "mean", "std", "episodes", "best")
 
 
+def clock(agent: Any) -> int:
+    """The agent's loop counter: the episode (REINFORCE) or update (PPO) just trained."""
+    return getattr(agent, getattr(agent, "clock", "episode"))
+
+
 class SideOutput:
-    """One of the loop's own outputs: ``step`` after each episode, ``close`` at the end."""
+    """One of the loop's own outputs: ``step`` after each episode (PPO: update), ``close`` at
+    the end."""
 
     def step(self, agent: Any, result: dict[str, Any]) -> bool | None:
         return None
@@ -122,19 +130,21 @@ class Progress(SideOutput):
 
 
 class Checkpoints(SideOutput):
-    """checkpoint.pt every ``every`` episodes (the last one is written by the final save)."""
+    """checkpoint.pt every ``every`` episodes (PPO: updates; the last one is written by the
+    final save)."""
 
     def __init__(self, every: int, last: int) -> None:
         self.every, self.last = every, last
 
     def step(self, agent: Any, result: dict[str, Any]) -> None:
-        if self.every and agent.episode % self.every == 0 and agent.episode < self.last:
+        t = clock(agent)
+        if self.every and t % self.every == 0 and t < self.last:
             agent.checkpoint()
 
 
 class StopOnSigint(SideOutput):
-    """While training into a run directory, Ctrl-C lets the episode finish, then checkpoints
-    and raises ``Interrupted`` (CLI exit 130)."""
+    """While training into a run directory, Ctrl-C lets the episode (PPO: update) finish, then
+    checkpoints and raises ``Interrupted`` (CLI exit 130)."""
 
     def __init__(self, run_dir: Path) -> None:
         self.run_dir = run_dir
@@ -149,7 +159,7 @@ class StopOnSigint(SideOutput):
     def step(self, agent: Any, result: dict[str, Any]) -> None:
         if self.stop:
             agent.checkpoint()
-            raise Interrupted(f"interrupted after episode {agent.episode}; resume with: "
+            raise Interrupted(f"interrupted after {agent.clock} {clock(agent)}; resume with: "
                               f"sreinforce train --resume {self.run_dir}")
 
     def close(self) -> None:
@@ -159,12 +169,14 @@ class StopOnSigint(SideOutput):
 
 
 class EvalCallback:
-    """SB3's EvalCallback: every ``every`` episodes, ``episodes`` fresh validation episodes
-    (env seeds 20000+i: neither training's nor the final evaluation's 10000+i) of each policy
-    the agent has (the network; for S-REINFORCE also the formula), sampling or ``greedy``.
-    Keeps the best network as ``best_model.pt`` and the best formula policy as
-    ``best_policy.json`` (each by its own mean return) and appends every result to
-    ``evaluations.csv``, in ``out`` (default: the run directory of ``learn(out=...)``).
+    """SB3's EvalCallback: every ``every`` episodes (PPO, S-PPO: updates), ``episodes`` fresh
+    validation episodes (env seeds 20000+i: neither training's nor the final evaluation's
+    10000+i) of each policy the agent has (the network; for S-REINFORCE and S-PPO also the
+    formula), sampling or ``greedy``. Keeps the best network as ``best_model.pt`` (what the
+    agent's model.pt holds) and the best formula policy as ``best_policy.json`` (each by its
+    own mean return) and appends every result to ``evaluations.csv`` (first column: the
+    agent's clock, episode or update), in ``out`` (default: the run directory of
+    ``learn(out=...)``).
     ``stop_at``: stop training once the network's mean return reaches it (SB3's
     StopTrainingOnRewardThreshold).
     """
@@ -179,14 +191,16 @@ class EvalCallback:
         self.best: dict[str, float] = {}
 
     def __call__(self, agent: Any, row: dict[str, Any]) -> bool | None:
-        if agent.episode % self.every:
+        t = clock(agent)
+        if t % self.every:
             return None
         out = self.out or agent.run_dir
         if out is None:
             raise UserError("EvalCallback needs a directory: learn(out=...) or "
                             "EvalCallback(out=...)")
         out.mkdir(parents=True, exist_ok=True)
-        log = CsvLog(out / "evaluations.csv", EVALUATIONS_COLUMNS)
+        columns = (getattr(agent, "clock", "episode"), *EVALUATIONS_COLUMNS[1:])
+        log = CsvLog(out / "evaluations.csv", columns)
         nn_mean = math.nan
         try:
             for kind, policy in agent.policies().items():
@@ -201,7 +215,7 @@ class EvalCallback:
                         write_json(out / "best_policy.json", policy.to_json())
                 if kind == "nn":
                     nn_mean = result["mean"]
-                log.write({"episode": agent.episode, "policy": kind, "mean": result["mean"],
+                log.write({columns[0]: t, "policy": kind, "mean": result["mean"],
                            "std": result["std"], "episodes": self.episodes, "best": int(best)})
         finally:
             log.close()

@@ -10,7 +10,11 @@ One update u (counting from 1):
 3. ``n_epochs`` passes over the rollout in minibatches (permutations from
    ``default_rng([seed, u, 12])``): clipped surrogate, optional clipped value loss, entropy
    bonus, global-norm gradient clipping, Adam (eps 1e-5) on one flat buffer;
-4. ``_after_update`` (S-PPO's SR fit).
+4. ``_after_update`` (S-PPO's SR fit);
+5. the update's rows to metrics.csv (the episodes it finished), updates.csv and timing.csv,
+   then the user's ``callback(agent, row)`` with the updates.csv row (``agent.update`` is u):
+   the loop, run directory and callbacks are training.py's, shared with REINFORCE's Agent,
+   on the update clock (``--eval-freq N`` evaluates every N updates).
 
 Schedules follow SB3: progress = 1 - steps/total_steps after the rollout, lr = lr * progress
 (``anneal_lr``), clip = clip_range * progress (``anneal_clip``), clamped at 0. Every random
@@ -22,18 +26,14 @@ unfinished episode (replayed on resume, vec_env.py).
 from __future__ import annotations
 
 import math
-import os
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
-from sreinforce import __version__
-from sreinforce.algorithms.callbacks import StopOnSigint
+from sreinforce.algorithms.callbacks import Callback, SideOutput
 from sreinforce.algorithms.optim import FlatAdam
 from sreinforce.algorithms.ppo_losses import (
     bootstrap_truncated,
@@ -41,12 +41,12 @@ from sreinforce.algorithms.ppo_losses import (
     gae,
     ppo_loss_grad,
 )
-from sreinforce.algorithms.rollout import evaluate
 from sreinforce.algorithms.rundir import RunDir
+from sreinforce.algorithms.training import Learner
 from sreinforce.algorithms.vec_env import VecEnv
-from sreinforce.config import PPO_DEFAULTS, Config, from_preset
-from sreinforce.envs import run_env, space_info
-from sreinforce.errors import Interrupted, UserError
+from sreinforce.config import PPO_DEFAULTS, Config
+from sreinforce.envs import space_info
+from sreinforce.errors import UserError
 from sreinforce.policies.actor_critic import (
     ActorCritic,
     NumpyActorCritic,
@@ -54,20 +54,18 @@ from sreinforce.policies.actor_critic import (
     RunningMeanStd,
 )
 from sreinforce.policies.symbolic import output_names
-from sreinforce.runio import FORMAT_VERSION, CsvLog, write_json
+from sreinforce.runio import FORMAT_VERSION, CsvLog
 
 FINAL_WINDOW = 50
-CHECKPOINT = "checkpoint.pt"
 METRICS_COLUMNS = ("episode", "step", "return", "length", "sampler", "env")
 UPDATES_COLUMNS = ("update", "step", "sampler", "lr", "clip_range", "policy_loss", "value_loss",
                    "entropy", "approx_kl", "clip_fraction", "explained_variance", "epochs",
                    "ratio_mean", "ratio_max")
 TIMING_COLUMNS = ("update", "step", "wall_seconds", "steps_per_second", "env_seconds",
                   "inference_seconds", "update_seconds", "sr_seconds")
-LOGS = ("metrics.csv", "updates.csv", "timing.csv")
 
 
-class PPO:
+class PPO(Learner):
     """PPO in SB3's shape: ``PPO("CartPole-v1", seed=0).learn(total_steps=...)``, ``predict``,
     ``save`` / ``load`` (normalisation statistics included), ``evaluate``.
 
@@ -75,6 +73,7 @@ class PPO:
     """
 
     algo = "ppo"
+    clock = "update"
 
     def __init__(self, env: str = "CartPole-v1", seed: int = 0, *, config: Config | None = None,
                  **kwargs: Any) -> None:
@@ -103,17 +102,7 @@ class PPO:
         self._vec: VecEnv | None = None
         self._vec_state: dict[str, Any] | None = None  # from a checkpoint, replayed at learn
         self._ret = np.zeros(c.n_envs)  # running discounted return of the reward normaliser
-        self._run_dir: Path | None = None
         self._policy = self._numpy_policy()
-
-    @classmethod
-    def from_preset(cls, name: str, **overrides: Any) -> PPO:
-        return cls(config=from_preset(name, algo=cls.algo, **overrides))
-
-    def make_env(self, render_mode: str | None = None):
-        """A fresh env of this run's config (id, kwargs, step limit), as ``Agent.make_env``."""
-        c = self.config
-        return run_env(c.env, c.env_kwargs, c.max_episode_steps, render_mode)
 
     def _numpy_policy(self) -> NumpyActorCritic:
         return NumpyActorCritic(self.net, self.obs_norm.frozen())
@@ -303,111 +292,58 @@ class PPO:
 
     # --- training ------------------------------------------------------------------------
     def learn(self, total_steps: int | None = None, out: str | Path | None = None,
-              progress: bool = True, force: bool = False, callback: Any = None) -> PPO:
+              progress: bool = True, force: bool = False,
+              callback: Callback | list[Callback] | None = None) -> PPO:
         """Train ``total_steps`` more env steps (default: the config's), rounded up to whole
         rollouts; write a run directory to ``out`` (checkpoints every ``checkpoint_every``
-        updates). Calling it again continues (SB3's ``reset_num_timesteps=False``)."""
-        c = self.config
-        if callback:
-            raise UserError("callbacks (--eval-freq) are not supported by PPO runs yet")
-        n = c.total_steps if total_steps is None else int(total_steps)
+        updates). Calling it again continues (SB3's ``reset_num_timesteps=False``).
+        ``callback(agent, row)`` runs after every update with its updates.csv row; returning
+        False stops training cleanly, as if the call had finished (callbacks.py)."""
+        n = self.config.total_steps if total_steps is None else int(total_steps)
         if n <= 0:
             raise UserError(f"total_steps must be > 0, got {n}")
         updates = math.ceil(n / self.rollout_steps)
-        out_dir = Path(out) if out is not None else None
-        logs: dict[str, CsvLog] = {}
-        if out_dir is not None:
-            self._prepare_out(out_dir, force)
-            logs = {"metrics.csv": CsvLog(out_dir / "metrics.csv", METRICS_COLUMNS),
-                    "updates.csv": CsvLog(out_dir / "updates.csv", self._updates_columns()),
-                    "timing.csv": CsvLog(out_dir / "timing.csv", TIMING_COLUMNS),
-                    **self._open_logs(out_dir)}
-        start = time.perf_counter()
-        first, last = self.update + 1, self.update + updates
-        try:
-            with _sigint_guard(out_dir) as sigint:
-                self._start_envs()
-                for update in range(first, last + 1):
-                    t0 = time.perf_counter()
-                    batch = self.collect(update)
-                    t1 = time.perf_counter()
-                    stats = self.train_on(update, batch)
-                    t2 = time.perf_counter()
-                    sr_before = self.time_split["sr"]
-                    self._after_update(update, batch)
-                    t3 = time.perf_counter()
-                    self.time_split["update"] += t2 - t1
-                    self.update = update
-                    if logs:
-                        for row in batch["rows"]:
-                            logs["metrics.csv"].write(row)
-                        logs["updates.csv"].write({"update": update, "step": self.steps,
-                                                   "sampler": batch["sampler"], **stats})
-                        logs["timing.csv"].write({
-                            "update": update, "step": self.steps, "wall_seconds": t3 - t0,
-                            "steps_per_second": self.rollout_steps / max(t3 - t0, 1e-9),
-                            "env_seconds": batch["env_seconds"],
-                            "inference_seconds": (t1 - t0) - batch["env_seconds"],
-                            "update_seconds": t2 - t1,
-                            "sr_seconds": self.time_split["sr"] - sr_before})
-                    if progress and update % 10 == 0:
-                        tail = self.returns[-FINAL_WINDOW:]
-                        print(f"update {update}/{last} steps {self.steps} avg{FINAL_WINDOW} "
-                              f"{np.mean(tail) if tail else float('nan'):.2f}", flush=True)
-                    if sigint is not None and sigint.stop:
-                        self.checkpoint(out_dir, logs)
-                        raise Interrupted(f"interrupted after update {update}; resume with: "
-                                          f"sreinforce train --resume {out_dir}")
-                    every = c.checkpoint_every
-                    if out_dir is not None and every and update % every == 0 and update < last:
-                        self.checkpoint(out_dir, logs)
-            self._finish_training()
-            self.wall_seconds += time.perf_counter() - start
-            if out_dir is not None:
-                self.save(out_dir, logs)
-        finally:
-            for log in logs.values():
-                log.close()
-            self._close_logs()
-        if out_dir is not None:
-            write_json(out_dir / "summary.json", self.summary())
+        self._train(self.update + 1, self.update + updates, out, force, progress, callback,
+                    self._step)
         return self
+
+    def _step(self, update: int) -> dict[str, Any]:
+        """Update ``update``: rollout, minibatch epochs, hook; its log rows."""
+        self._start_envs()
+        t0 = time.perf_counter()
+        batch = self.collect(update)
+        t1 = time.perf_counter()
+        stats = self.train_on(update, batch)
+        t2 = time.perf_counter()
+        sr_before = self.time_split["sr"]
+        self._after_update(update, batch)
+        t3 = time.perf_counter()
+        self.time_split["update"] += t2 - t1
+        self.update = update
+        row = {"update": update, "step": self.steps, "sampler": batch["sampler"], **stats}
+        timing = {"update": update, "step": self.steps, "wall_seconds": t3 - t0,
+                  "steps_per_second": self.rollout_steps / max(t3 - t0, 1e-9),
+                  "env_seconds": batch["env_seconds"],
+                  "inference_seconds": (t1 - t0) - batch["env_seconds"],
+                  "update_seconds": t2 - t1, "sr_seconds": self.time_split["sr"] - sr_before}
+        return {"row": row, "episodes": batch["rows"], "timing": timing}
+
+    def _log_columns(self) -> dict[str, tuple[str, ...]]:
+        return {"metrics.csv": METRICS_COLUMNS, "updates.csv": self._updates_columns(),
+                "timing.csv": TIMING_COLUMNS}
+
+    def _log_output(self, run: RunDir) -> SideOutput:
+        return UpdateLogs(run.logs)
+
+    def _progress_output(self, steps: int, enabled: bool) -> SideOutput:
+        return PrintProgress(self.update + steps) if enabled else SideOutput()
 
     def _updates_columns(self) -> tuple[str, ...]:
         return UPDATES_COLUMNS
 
-    def _open_logs(self, out_dir: Path) -> dict[str, CsvLog]:
-        return {}
-
-    def _close_logs(self) -> None:
-        return None
-
-    def _finish_training(self) -> None:
-        return None
-
     def remaining(self) -> int:
         """Env steps left to the config's total (whole rollouts)."""
         return max(0, self.total_updates - self.update) * self.rollout_steps
-
-    def _prepare_out(self, out_dir: Path, force: bool) -> None:
-        config_path = out_dir / "config.json"
-        own = self._run_dir is not None and self._run_dir.resolve() == out_dir.resolve()
-        if config_path.exists() and not own and not force:
-            raise UserError(f"'{out_dir}' already holds a run: pass --force to overwrite it "
-                            "or choose another --out")
-        out_dir.mkdir(parents=True, exist_ok=True)
-        if not own:
-            for name in (*LOGS, "summary.json", "sr_fits.csv", CHECKPOINT, "policy.json",
-                         "model.pt"):
-                (out_dir / name).unlink(missing_ok=True)
-        self._run_dir = out_dir
-        (out_dir / "summary.json").unlink(missing_ok=True)
-        write_json(config_path, self.config_record())
-
-    def config_record(self) -> dict[str, Any]:
-        return {"format_version": FORMAT_VERSION, "sreinforce_version": __version__,
-                "config": self.config.to_dict(), "space": self.space.to_dict(),
-                "torch_version": torch.__version__}
 
     # --- results -------------------------------------------------------------------------
     def policy(self, kind: str = "nn") -> Any:
@@ -423,13 +359,6 @@ class PPO:
         if deterministic:
             return policy.greedy(np.asarray(obs))
         return policy.sample(np.asarray(obs), rng or np.random.default_rng())[0]
-
-    def evaluate(self, episodes: int | None = None, greedy: bool = False,
-                 policy: Any = None, seed: int | None = None) -> dict[str, Any]:
-        """Mean/std return over fresh episodes (env seeds 10000+i), sampling or greedy."""
-        n = self.config.eval_episodes if episodes is None else episodes
-        return evaluate(self.env, policy or self.policy("nn"), n, greedy,
-                        seed=self.config.seed if seed is None else seed)
 
     def teacher_targets(self, X: np.ndarray) -> np.ndarray:
         """pi_theta(k|s) (discrete, the fitted outputs) or mu(s) for raw states ``X``."""
@@ -486,29 +415,10 @@ class PPO:
     def _restore_extra(self, extra: dict[str, Any]) -> None:
         return None
 
-    def checkpoint(self, out_dir: str | Path, logs: dict[str, CsvLog] | None = None) -> None:
-        """Write ``checkpoint.pt`` atomically, with the byte size of every log it matches."""
-        out_dir = Path(out_dir)
-        state = self.state()
-        state["csv_bytes"] = {name: log.size() for name, log in (logs or {}).items()}
-        tmp = out_dir / f".{CHECKPOINT}.tmp"
-        with open(tmp, "wb") as f:
-            torch.save(state, f)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, out_dir / CHECKPOINT)
-
-    def save(self, out_dir: str | Path, logs: dict[str, CsvLog] | None = None) -> None:
-        """config.json, model.pt (networks and normaliser statistics), a final checkpoint."""
-        out_dir = Path(out_dir)
-        out_dir.mkdir(parents=True, exist_ok=True)
-        write_json(out_dir / "config.json", self.config_record())
-        model = {"net": {k: v.clone() for k, v in self.net.state_dict().items()},
-                 "obs_rms": self.obs_norm.rms.state()}
-        tmp = out_dir / ".model.pt.tmp"
-        torch.save(model, tmp)
-        tmp.replace(out_dir / "model.pt")
-        self.checkpoint(out_dir, logs)
+    def weights(self) -> dict[str, Any]:
+        """model.pt's content: the networks' state_dict and the observation statistics."""
+        return {"net": {k: v.clone() for k, v in self.net.state_dict().items()},
+                "obs_rms": self.obs_norm.rms.state()}
 
     @classmethod
     def load(cls, run_dir: str | Path) -> PPO:
@@ -538,7 +448,7 @@ class PPO:
                             f"({type(exc).__name__}: {str(exc).strip().splitlines()[0]})"
                             ) from None
         agent._load_extra(run_dir)
-        agent._run_dir = run_dir
+        agent.run_dir = run_dir
         return agent
 
     def _load_extra(self, run_dir: Path) -> None:
@@ -567,14 +477,7 @@ class PPO:
                 raise UserError(f"--total-steps {total_steps} is below the {agent.steps} steps "
                                 "already trained")
             agent.config = c.replace(total_steps=total_steps)
-        for name, size in state["csv_bytes"].items():
-            path = run_dir / name
-            if path.exists() and path.stat().st_size >= size:
-                with open(path, "r+b") as f:
-                    f.truncate(size)
-            elif size:
-                raise UserError(f"'{path}' is shorter than its checkpoint: the run is corrupt")
-        (run_dir / "summary.json").unlink(missing_ok=True)
+        RunDir(run_dir).truncate_logs(state)
         return agent
 
     def close(self) -> None:
@@ -583,12 +486,27 @@ class PPO:
             self._vec = None
 
 
-@contextmanager
-def _sigint_guard(out_dir: Path | None) -> Iterator[StopOnSigint | None]:
-    """While training into a run directory, Ctrl-C sets ``stop`` (checked at update ends)."""
-    guard = StopOnSigint(out_dir) if out_dir is not None else None
-    try:
-        yield guard
-    finally:
-        if guard is not None:
-            guard.close()
+class UpdateLogs(SideOutput):
+    """metrics.csv (the episodes the update finished), updates.csv and timing.csv rows."""
+
+    def __init__(self, logs: dict[str, CsvLog]) -> None:
+        self.logs = logs
+
+    def step(self, agent: Any, result: dict[str, Any]) -> None:
+        for row in result["episodes"]:
+            self.logs["metrics.csv"].write(row)
+        self.logs["updates.csv"].write(result["row"])
+        self.logs["timing.csv"].write(result["timing"])
+
+
+class PrintProgress(SideOutput):
+    """One line every 10 updates: update, env steps, mean of the last 50 returns."""
+
+    def __init__(self, last: int) -> None:
+        self.last = last
+
+    def step(self, agent: Any, result: dict[str, Any]) -> None:
+        if agent.update % 10 == 0:
+            tail = agent.returns[-FINAL_WINDOW:]
+            print(f"update {agent.update}/{self.last} steps {agent.steps} avg{FINAL_WINDOW} "
+                  f"{np.mean(tail) if tail else float('nan'):.2f}", flush=True)

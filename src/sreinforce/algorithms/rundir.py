@@ -14,6 +14,7 @@ from typing import Any
 
 import torch
 
+from sreinforce import __version__
 from sreinforce.config import Config
 from sreinforce.errors import UserError
 from sreinforce.runio import (
@@ -26,8 +27,9 @@ from sreinforce.runio import (
 )
 
 CHECKPOINT = "checkpoint.pt"
-RUN_FILES = ("metrics.csv", "timing.csv", "summary.json", "sr_fits.csv", CHECKPOINT,
-             "policy.json")
+# what a fresh run removes from a directory it may overwrite (PPO's updates.csv included)
+RUN_FILES = ("metrics.csv", "timing.csv", "updates.csv", "summary.json", "sr_fits.csv",
+             CHECKPOINT, "policy.json", "model.pt")
 
 
 class RunDir:
@@ -77,8 +79,8 @@ class RunDir:
             os.fsync(f.fileno())
         os.replace(tmp, self.path / CHECKPOINT)
 
-    def write_model(self, weights: dict[str, torch.Tensor], record: dict[str, Any]) -> None:
-        """config.json and the network's state_dict as model.pt."""
+    def write_model(self, weights: dict[str, Any], record: dict[str, Any]) -> None:
+        """config.json and the network's state_dict (PPO: with its normaliser) as model.pt."""
         self.path.mkdir(parents=True, exist_ok=True)
         write_json(self.path / "config.json", record)
         save_weights(self.path / "model.pt", weights)
@@ -145,7 +147,7 @@ class RunDir:
         (self.path / "summary.json").unlink(missing_ok=True)
 
 
-def save_weights(path: Path, weights: dict[str, torch.Tensor]) -> None:
+def save_weights(path: Path, weights: dict[str, Any]) -> None:
     """A state_dict written atomically (temp file, rename)."""
     tmp = path.with_name(f".{path.name}.tmp")
     torch.save(weights, tmp)
@@ -155,3 +157,10 @@ def save_weights(path: Path, weights: dict[str, torch.Tensor]) -> None:
 def load_config(run_dir: str | Path) -> Config:
     """The resolved config of the run in ``run_dir``."""
     return RunDir(run_dir).read_config()
+
+
+def config_record(config: Config, space: Any) -> dict[str, Any]:
+    """config.json's content: formats, versions, the resolved config and the spaces."""
+    return {"format_version": FORMAT_VERSION, "sreinforce_version": __version__,
+            "config": config.to_dict(), "space": space.to_dict(),
+            "torch_version": torch.__version__}

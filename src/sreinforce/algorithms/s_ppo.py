@@ -26,11 +26,12 @@ import numpy as np
 import torch
 
 from sreinforce.algorithms.ppo import PPO
+from sreinforce.algorithms.rundir import RunDir
 from sreinforce.config import regressor_params
 from sreinforce.distill import Distiller, Fit, Schedule
 from sreinforce.policies.actor_critic import LOG_2PI, categorical_draw
 from sreinforce.policies.symbolic import SymbolicPolicy
-from sreinforce.runio import CsvLog, read_json, write_json
+from sreinforce.runio import read_json, write_json
 from sreinforce.symbolic.expression import Expression
 
 
@@ -129,9 +130,8 @@ class SPPO(PPO):
         self.time_split["sr"] += self.distiller.pop_wait_seconds()
 
     # --- run directory -------------------------------------------------------------------
-    def _open_logs(self, out_dir: Path) -> dict[str, CsvLog]:
-        self.distiller.log = CsvLog(out_dir / "sr_fits.csv", self.distiller.fidelity_columns())
-        return {"sr_fits.csv": self.distiller.log}
+    def _open_logs(self, run: RunDir) -> None:
+        self.distiller.log = run.open_log("sr_fits.csv", self.distiller.fidelity_columns())
 
     def _close_logs(self) -> None:
         self.distiller.log = None
@@ -150,6 +150,11 @@ class SPPO(PPO):
             return self.distiller.policy
         return super().policy(kind)
 
+    def policies(self) -> dict[str, Any]:
+        """The network and, once one is installed, the formula (what EvalCallback evaluates)."""
+        formula = self.distiller.policy
+        return {**super().policies(), **({"symbolic": formula} if formula is not None else {})}
+
     def summary(self) -> dict[str, Any]:
         out = super().summary()
         policy = self.distiller.policy
@@ -161,10 +166,11 @@ class SPPO(PPO):
                    is_rollouts=self.is_rollouts)
         return out
 
-    def save(self, out_dir: str | Path, logs: dict[str, CsvLog] | None = None) -> None:
-        super().save(out_dir, logs)
+    def save(self, out_dir: str | Path | None = None) -> None:
+        super().save(out_dir)
         if self.distiller.policy is not None:
-            write_json(Path(out_dir) / "policy.json", self.distiller.policy.to_json())
+            write_json(self._files(out_dir).path / "policy.json",
+                       self.distiller.policy.to_json())
 
     def _load_extra(self, run_dir: Path) -> None:
         path = run_dir / "policy.json"

@@ -1,0 +1,160 @@
+"""Training into a run directory: what REINFORCE's ``Agent`` and ``PPO`` share.
+
+:class:`Learner` is a mixin. The learner brings its clock (``clock``: the name of the counter
+one loop step advances, "episode" or "update"), ``state()``, ``weights()``, ``summary()`` and a
+``step(t)`` that trains one step and returns ``{"row": ..., ...}``; the mixin brings the run
+directory (the guard and config.json of :meth:`RunDir.prepare`, the logs, checkpoints,
+model.pt) and the one loop that runs each step's result through the side outputs and the
+user's callbacks (callbacks.py) and ends a call, finished or stopped by a callback, the same
+way: the last due formula installed, model.pt and a checkpoint, then summary.json.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar
+
+from sreinforce.algorithms.callbacks import (
+    Callback,
+    Checkpoints,
+    SideOutput,
+    StopOnSigint,
+    TensorBoard,
+    user_callbacks,
+)
+from sreinforce.algorithms.rollout import EVAL_SEED_BASE, evaluate
+from sreinforce.algorithms.rundir import RunDir, config_record
+from sreinforce.config import from_preset
+from sreinforce.envs import run_env
+from sreinforce.errors import UserError
+
+L = TypeVar("L", bound="Learner")
+
+class Learner:
+    """The half of a learner (``Agent``, ``PPO``) that is not its algorithm: construction
+    from a preset, its env, evaluation, the run directory and the loop around the training
+    steps."""
+
+    algo = ""
+    clock = "episode"  # what one step of the loop counts; EvalCallback's --eval-freq unit
+    run_dir: Path | None = None  # the run directory this learner trains (or trained) into
+    _run: RunDir | None = None  # that directory with its open logs, during learn
+
+    @classmethod
+    def from_preset(cls: type[L], name: str, **overrides: Any) -> L:
+        return cls(config=from_preset(name, algo=cls.algo, **overrides))
+
+    def make_env(self, render_mode: str | None = None):
+        """A fresh env of this run's config (id, kwargs, step limit)."""
+        c = self.config
+        return run_env(c.env, c.env_kwargs, c.max_episode_steps, render_mode)
+
+    # --- results ---------------------------------------------------------------------------
+    def policies(self) -> dict[str, Any]:
+        """Every policy the agent has now, by kind (what EvalCallback evaluates); S-REINFORCE
+        and S-PPO add the formula."""
+        return {"nn": self.policy("nn")}
+
+    def evaluate(self, episodes: int | None = None, greedy: bool = False,
+                 policy: Any = None, seed: int | None = None,
+                 seed_base: int = EVAL_SEED_BASE) -> dict[str, Any]:
+        """Mean/std return over fresh episodes (env seeds seed_base+i), sampling or greedy."""
+        n = self.config.eval_episodes if episodes is None else episodes
+        return evaluate(self.env, policy or self.policy("nn"), n, greedy,
+                        seed=self.config.seed if seed is None else seed, seed_base=seed_base)
+
+    # --- what the learner provides -------------------------------------------------------
+    def _log_columns(self) -> dict[str, tuple[str, ...]]:
+        """The logs every run of this learner opens (name -> columns), beside RunDir's."""
+        return {}
+
+    def _log_output(self, run: RunDir) -> SideOutput:
+        raise NotImplementedError
+
+    def _progress_output(self, steps: int, enabled: bool) -> SideOutput:
+        return SideOutput()
+
+    def _open_logs(self, run: RunDir) -> None:
+        """Open the algorithm's own logs in ``run`` (``run.open_log``)."""
+        return None
+
+    def _close_logs(self) -> None:
+        return None
+
+    def _finish_training(self) -> None:
+        return None
+
+    # --- the loop ------------------------------------------------------------------------
+    def _train(self, first: int, last: int, out: str | Path | None, force: bool,
+               progress: bool, callback: Callback | list[Callback] | None,
+               step: Callable[[int], dict[str, Any]]) -> None:
+        """``step(t)`` for t = first..last; after each, the side outputs and callbacks on its
+        result; a callback returning False ends the call as a finished one."""
+        hooks = user_callbacks(callback)
+        run = self._open_run(Path(out), force) if out is not None else None
+        outputs: list[SideOutput] = []
+        start = time.perf_counter()
+        try:
+            if run is not None:
+                outputs.append(self._log_output(run))
+                if self.config.tensorboard:
+                    outputs.append(TensorBoard(run.path))
+            outputs += [self._progress_output(last - first + 1, progress), *hooks]
+            if run is not None:
+                outputs += [StopOnSigint(run.path), Checkpoints(self.config.checkpoint_every,
+                                                                last)]
+            for t in range(first, last + 1):
+                result = step(t)
+                if not all(o.step(self, result) is not False for o in outputs):
+                    break  # a callback asked to stop: finish as a completed call
+            self._finish_training()
+            self.wall_seconds += time.perf_counter() - start
+            if run is not None:
+                self.save(run.path)
+        finally:
+            for o in outputs:
+                o.close()
+            if run is not None:
+                run.close_logs()
+            self._run = None
+            self._close_logs()
+        if run is not None:
+            run.write_summary(self.summary())
+
+    def _open_run(self, out_dir: Path, force: bool) -> RunDir:
+        """The run directory for this call, guarded and with its logs open."""
+        own = self.run_dir is not None and self.run_dir.resolve() == out_dir.resolve()
+        run = RunDir(out_dir)
+        run.prepare(self.config_record(), own, force)
+        run.open_logs(self._log_columns())
+        self.run_dir, self._run = out_dir, run
+        self._open_logs(run)
+        return run
+
+    def config_record(self) -> dict[str, Any]:
+        return config_record(self.config, self.space)
+
+    # --- files -----------------------------------------------------------------------------
+    def _files(self, out_dir: str | Path | None) -> RunDir:
+        """The run being trained (with its open logs) when ``out_dir`` is it or None, else a
+        bare RunDir of ``out_dir`` (default: the run directory of the last ``learn``)."""
+        run = self._run
+        if run is not None and (out_dir is None or Path(out_dir).resolve() == run.path.resolve()):
+            return run
+        out_dir = out_dir if out_dir is not None else self.run_dir
+        if out_dir is None:
+            raise UserError("no run directory: pass one, or learn(out=...) first")
+        return RunDir(out_dir)
+
+    def checkpoint(self, out_dir: str | Path | None = None) -> None:
+        """Write ``checkpoint.pt`` atomically (default: into the run being trained), with the
+        byte size of every log it matches."""
+        self._files(out_dir).write_checkpoint(self.state())
+
+    def save(self, out_dir: str | Path | None = None) -> None:
+        """config.json, model.pt (``weights()``) and a final checkpoint."""
+        files = self._files(out_dir)
+        files.write_model(self.weights(), self.config_record())
+        files.write_checkpoint(self.state())
