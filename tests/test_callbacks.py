@@ -84,3 +84,77 @@ def test_bad_callbacks_are_user_errors(tmp_path):
         agent.learn(5, progress=False, callback=EvalCallback(5))
     with pytest.raises(UserError, match="every >= 1"):
         EvalCallback(0)
+
+
+# --- PPO and S-PPO: the same hook on the update clock (8 envs x 32 steps = 256 per update) ---
+PPO_QUICK = dict(total_steps=2560, eval_episodes=2, checkpoint_every=0)
+PPO_SR = dict(sr_start=2, sr_every=2, is_start=4, is_stop=6, sr_population=60,
+              sr_generations=2, sr_warm_population=40, sr_warm_generations=1, sr_sync=True)
+
+
+def test_ppo_callback_false_stops_after_that_update_with_checkpoint_and_summary(tmp_path):
+    from sreinforce.algorithms.ppo import PPO
+
+    seen = []
+
+    def stop_at_three(agent, row):
+        seen.append((agent.update, row["update"], row["step"], row["sampler"]))
+        return False if agent.update == 3 else None
+
+    agent = PPO.from_preset("ppo-cartpole", seed=0, **PPO_QUICK)
+    assert agent.learn(out=tmp_path / "r", progress=False, callback=stop_at_three) is agent
+    assert seen == [(u, u, 256 * u, "nn") for u in (1, 2, 3)]
+    assert agent.update == 3 and agent.steps == 768
+    assert len(read_csv(tmp_path / "r" / "updates.csv")) == 3
+    assert len(read_csv(tmp_path / "r" / "metrics.csv")) == agent.episode > 0
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert (summary["updates"], summary["steps"]) == (3, 768)
+    state = torch.load(tmp_path / "r" / "checkpoint.pt", weights_only=True)
+    assert (state["update"], state["steps"]) == (3, 768)
+    assert (tmp_path / "r" / "model.pt").exists()
+    resumed = PPO.resume(tmp_path / "r")  # the stopped run continues where it stopped
+    assert resumed.remaining() == 7 * 256
+
+
+def test_eval_callback_on_s_ppo_keeps_the_best_and_leaves_the_bytes_alone(tmp_path):
+    from sreinforce.algorithms.callbacks import VALIDATION_SEED_BASE
+    from sreinforce.algorithms.s_ppo import SPPO
+
+    kw = dict(PPO_QUICK, total_steps=1536, **PPO_SR)
+    for name, cb in (("plain", None), ("eval", [EvalCallback(2, episodes=2),
+                                                 lambda agent, row: True])):
+        SPPO.from_preset("ppo-cartpole", seed=1, **kw).learn(out=tmp_path / name,
+                                                             progress=False, callback=cb)
+    for f in ("metrics.csv", "updates.csv", "sr_fits.csv", "policy.json"):
+        assert (tmp_path / "plain" / f).read_bytes() == (tmp_path / "eval" / f).read_bytes()
+    evals = read_csv(tmp_path / "eval" / "evaluations.csv")
+    assert list(evals[0]) == ["update", "policy", "mean", "std", "episodes", "best"]
+    # every 2 updates; the first formula (fit at update 2) is installed at update 4
+    assert [(int(r["update"]), r["policy"]) for r in evals] == [
+        (2, "nn"), (4, "nn"), (4, "symbolic"), (6, "nn"), (6, "symbolic")]
+    nn = [r for r in evals if r["policy"] == "nn"]
+    top = max(nn, key=lambda r: float(r["mean"]))
+    best = [float(r["mean"]) for r in nn if r["best"] == "1"]
+    assert best == sorted(set(best)) and best[-1] == float(top["mean"])
+    # best_model.pt is model.pt's format and scores its row again on seeds 20000+i
+    agent = SPPO.from_preset("ppo-cartpole", seed=1, **kw)
+    model = torch.load(tmp_path / "eval" / "best_model.pt", weights_only=True)
+    agent.net.load_state_dict(model["net"])
+    agent.obs_norm.rms.load(model["obs_rms"])
+    again = agent.evaluate(2, policy=agent._numpy_policy(), seed_base=VALIDATION_SEED_BASE)
+    assert again["mean"] == float(top["mean"])
+    policy = json.loads((tmp_path / "eval" / "best_policy.json").read_text())
+    assert list(policy["expressions"]) == ["pi(a0)"]
+
+
+def test_cli_eval_freq_on_a_ppo_preset_exits_zero(tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["train", "--preset", "ppo-cartpole", "--algo", "ppo", "--total-steps", "2560",
+                 "--eval-episodes", "2", "--eval-freq", "2", "--n-eval-episodes", "2",
+                 "--stop-at-return", "1", "--quiet", "--out", str(out)])
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["updates"] == 2  # every CartPole return is >= 1: stops at the first one
+    assert [r["update"] for r in read_csv(out / "evaluations.csv")] == ["2"]
+    assert (out / "best_model.pt").exists() and (out / "checkpoint.pt").exists()
+    assert "run directory" in capsys.readouterr().out

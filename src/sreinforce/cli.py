@@ -145,16 +145,6 @@ def _default_out(config: Config) -> Path:
     return out
 
 
-def _callback_kwargs(config: Config, callbacks: list) -> dict:
-    """``learn``'s callback argument; PPO's update loop takes no callbacks yet."""
-    if config.algo in PPO_ALGOS:
-        if callbacks:
-            raise UserError("--eval-freq is not supported by PPO runs yet: evaluate the run "
-                            "after training with sreinforce evaluate")
-        return {}
-    return {"callback": callbacks}
-
-
 def _callbacks(args: argparse.Namespace) -> list:
     """``--eval-freq N [--n-eval-episodes K] [--stop-at-return R]``: an EvalCallback."""
     from sreinforce.algorithms.callbacks import EvalCallback
@@ -192,7 +182,7 @@ def cmd_resume(args: argparse.Namespace) -> int:
                    total_steps=vars(args).get("total_steps"))
     if agent.remaining() > 0:
         agent.learn(agent.remaining(), out=run_dir, progress=not args.quiet,
-                    **_callback_kwargs(config, callbacks))
+                    callback=callbacks)
     else:
         write_json(run_dir / "summary.json", agent.summary())
     _print_summary(run_dir)
@@ -216,8 +206,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     make_dir(out)
     if note:
         print(f"sreinforce: {note}", file=sys.stderr)
-    agent.learn(out=out, progress=not args.quiet, force=args.force,
-                **_callback_kwargs(config, callbacks))
+    agent.learn(out=out, progress=not args.quiet, force=args.force, callback=callbacks)
     _print_summary(out)
     return 0
 
@@ -372,8 +361,9 @@ def build_parser() -> argparse.ArgumentParser:
                            help="continue DIR from its last checkpoint (--episodes may extend it)")
         p.add_argument("--quiet", action="store_true", help="no progress bar")
         p.add_argument("--eval-freq", type=int, default=0, metavar="N",
-                       help="every N episodes, evaluate on fresh validation episodes and keep "
-                            "best_model.pt / best_policy.json (EvalCallback; 0 = off)")
+                       help="every N episodes (PPO, S-PPO: every N updates), evaluate on "
+                            "fresh validation episodes and keep best_model.pt / "
+                            "best_policy.json (EvalCallback; 0 = off)")
         p.add_argument("--n-eval-episodes", type=int, default=10, metavar="K",
                        help="validation episodes per --eval-freq evaluation")
         p.add_argument("--stop-at-return", type=float, default=None, metavar="R",
