@@ -204,14 +204,6 @@ class Agent(Learner):
                 "nn_eval_greedy": self.evaluate(greedy=True),
                 "wall_seconds": self.wall_seconds}
 
-    def predict(self, obs: np.ndarray, deterministic: bool = True,
-                rng: np.random.Generator | None = None) -> Any:
-        """Action for one observation: argmax / mean if deterministic, else a sample."""
-        policy = self.net.numpy_policy()
-        if deterministic:
-            return policy.greedy(np.asarray(obs))
-        return policy.sample(np.asarray(obs), rng or np.random.default_rng())[0]
-
     def weights(self) -> dict[str, torch.Tensor]:
         """The policy network's state_dict as standalone tensors (the parameters are views of
         FlatAdam's buffer)."""

@@ -352,14 +352,6 @@ class PPO(Learner):
             raise UserError(f"this run has no '{kind}' policy (it was trained with {self.algo})")
         return self._numpy_policy()
 
-    def predict(self, obs: np.ndarray, deterministic: bool = True,
-                rng: np.random.Generator | None = None) -> Any:
-        """Action for one raw observation: argmax / mean if deterministic, else a sample."""
-        policy = self._numpy_policy()
-        if deterministic:
-            return policy.greedy(np.asarray(obs))
-        return policy.sample(np.asarray(obs), rng or np.random.default_rng())[0]
-
     def teacher_targets(self, X: np.ndarray) -> np.ndarray:
         """pi_theta(k|s) (discrete, the fitted outputs) or mu(s) for raw states ``X``."""
         with torch.no_grad():

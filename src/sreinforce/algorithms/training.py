@@ -16,6 +16,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
+import numpy as np
+
 from sreinforce.algorithms.callbacks import (
     Callback,
     Checkpoints,
@@ -34,8 +36,8 @@ L = TypeVar("L", bound="Learner")
 
 class Learner:
     """The half of a learner (``Agent``, ``PPO``) that is not its algorithm: construction
-    from a preset, its env, evaluation, the run directory and the loop around the training
-    steps."""
+    from a preset, its env, predict and evaluate, the run directory and the loop around the
+    training steps."""
 
     algo = ""
     clock = "episode"  # what one step of the loop counts; EvalCallback's --eval-freq unit
@@ -56,6 +58,14 @@ class Learner:
         """Every policy the agent has now, by kind (what EvalCallback evaluates); S-REINFORCE
         and S-PPO add the formula."""
         return {"nn": self.policy("nn")}
+
+    def predict(self, obs: np.ndarray, deterministic: bool = True,
+                rng: np.random.Generator | None = None) -> Any:
+        """Action for one raw observation: argmax / mean if deterministic, else a sample."""
+        policy = self.policy("nn")
+        if deterministic:
+            return policy.greedy(np.asarray(obs))
+        return policy.sample(np.asarray(obs), rng or np.random.default_rng())[0]
 
     def evaluate(self, episodes: int | None = None, greedy: bool = False,
                  policy: Any = None, seed: int | None = None,
