@@ -114,6 +114,35 @@ def test_ppo_callback_false_stops_after_that_update_with_checkpoint_and_summary(
     assert (tmp_path / "r" / "model.pt").exists()
     resumed = PPO.resume(tmp_path / "r")  # the stopped run continues where it stopped
     assert resumed.remaining() == 7 * 256
+    resumed.learn(resumed.remaining(), out=tmp_path / "r", progress=False)
+    PPO.from_preset("ppo-cartpole", seed=0, **PPO_QUICK).learn(out=tmp_path / "ref",
+                                                               progress=False)
+    for f in ("metrics.csv", "updates.csv"):  # ... as if it had never stopped
+        assert (tmp_path / "r" / f).read_bytes() == (tmp_path / "ref" / f).read_bytes()
+
+
+def test_ppo_ctrl_c_checkpoints_after_the_update_and_resumes_to_the_same_bytes(tmp_path):
+    import signal
+
+    from sreinforce.algorithms.ppo import PPO
+    from sreinforce.errors import Interrupted
+
+    def ctrl_c(agent, row):
+        if agent.update == 2:
+            signal.raise_signal(signal.SIGINT)
+
+    kw = dict(PPO_QUICK, total_steps=1024)
+    with pytest.raises(Interrupted, match="interrupted after update 2; resume with: "
+                                          "sreinforce train --resume"):
+        PPO.from_preset("ppo-cartpole", seed=2, **kw).learn(out=tmp_path / "r",
+                                                            progress=False, callback=ctrl_c)
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert torch.load(tmp_path / "r" / "checkpoint.pt", weights_only=True)["update"] == 2
+    assert not (tmp_path / "r" / "summary.json").exists()
+    assert main(["train", "--resume", str(tmp_path / "r"), "--quiet"]) == 0
+    PPO.from_preset("ppo-cartpole", seed=2, **kw).learn(out=tmp_path / "ref", progress=False)
+    for f in ("metrics.csv", "updates.csv"):
+        assert (tmp_path / "r" / f).read_bytes() == (tmp_path / "ref" / f).read_bytes()
 
 
 def test_eval_callback_on_s_ppo_keeps_the_best_and_leaves_the_bytes_alone(tmp_path):
