@@ -195,6 +195,7 @@ def cmd_resume(args: argparse.Namespace) -> int:
                     **_callback_kwargs(config, callbacks))
     else:
         write_json(run_dir / "summary.json", agent.summary())
+    _final_distill(agent, run_dir, args)
     _print_summary(run_dir)
     return 0
 
@@ -218,8 +219,18 @@ def cmd_train(args: argparse.Namespace) -> int:
         print(f"sreinforce: {note}", file=sys.stderr)
     agent.learn(out=out, progress=not args.quiet, force=args.force,
                 **_callback_kwargs(config, callbacks))
+    _final_distill(agent, out, args)
     _print_summary(out)
     return 0
+
+
+def _final_distill(agent, out: Path, args: argparse.Namespace) -> None:
+    """--final-distill: DAgger + selection by return + CMA-ES on the trained network."""
+    from sreinforce.imitation.final import finish
+
+    if agent.config.final_distill:
+        finish(agent, out, log=(lambda s: None) if args.quiet else
+               (lambda s: print(f"final distill: {s}", file=sys.stderr)))
 
 
 def _print_summary(out: Path) -> None:
@@ -228,12 +239,15 @@ def _print_summary(out: Path) -> None:
     final = summary["final_return"]
     print("final_return (mean of last 50 training episodes): "
           + ("none finished" if final is None else f"{final:.2f}"))
-    for key in ("nn_eval", "nn_eval_greedy", "symbolic_eval", "symbolic_eval_greedy"):
+    for key in ("nn_eval", "nn_eval_greedy", "symbolic_eval", "symbolic_eval_greedy",
+                "final_formula_eval_greedy"):
         if key in summary:
             e = summary[key]
             print(f"{key}: {e['mean']:.2f} +- {e['std']:.2f} over {e['episodes']} episodes")
     for name, formula in summary.get("expressions", {}).items():
         print(f"{name} = {formula}")
+    for name, formula in summary.get("final_expressions", {}).items():
+        print(f"final {name} = {formula}")
 
 
 def cmd_demo(args: argparse.Namespace) -> int:

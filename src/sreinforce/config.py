@@ -119,6 +119,15 @@ class Config:
                              default=0.01)
     is_clip: float = _help("clip IS ratios to at most this; 0 = no clipping (faithful)",
                            default=10.0)
+    # --- final distillation (any algo; run by sreinforce train / resume / experiment) ---
+    final_distill: bool = _help("after training, distil the network into a formula by DAgger, "
+                                "selection by return and CMA-ES constants (sreinforce distill "
+                                "--teacher RUN_DIR); writes DIR/distill/ and summary.json's "
+                                "final_formula_eval_greedy", default=False)
+    final_distill_rounds: int = _help("DAgger rounds after round 0 of --final-distill",
+                                      default=5)
+    final_distill_tune: int = _help("CMA-ES evaluations of the final formula's constants "
+                                    "(0 = no tuning)", default=40)
     # --- PPO and S-PPO only (algo ppo / s-ppo; SB3's names and defaults; docs/ppo.md) ---
     # For S-PPO, sr_start, sr_every, is_start and is_stop count updates, not episodes.
     total_steps: int = _help("PPO: env steps over all envs, rounded up to whole rollouts of "
@@ -208,6 +217,8 @@ class Config:
             (0 < self.prob_eps < 0.5, "prob_eps must be in (0, 0.5)"),
             (self.std_floor > 0, "std_floor must be > 0"),
             (self.is_clip >= 0, "is_clip must be >= 0 (0 = no clipping)"),
+            (self.final_distill_rounds >= 0, "final_distill_rounds must be >= 0"),
+            (self.final_distill_tune >= 0, "final_distill_tune must be >= 0 (0 = no tuning)"),
         ]
         for ok, message in checks:
             if not ok:
@@ -215,6 +226,14 @@ class Config:
         self._check_ppo()
         if self.algo in ("s-reinforce", "s-ppo"):
             self._check_sr()
+        if self.final_distill:
+            from sreinforce.symbolic import _operon
+
+            bad = [f for f in self.sr_functions if f not in _operon.SUPPORTED]
+            if bad:
+                raise UserError(f"--final-distill fits with operon, which lacks {', '.join(bad)}"
+                                f" of --sr-functions; use some of "
+                                f"{', '.join(sorted(_operon.SUPPORTED))}")
         if self.algo in SCHEDULED_ALGOS:
             if first_formula_episode(self) is None:
                 raise UserError(

@@ -290,6 +290,12 @@ class Agent:
             return policy.greedy(np.asarray(obs))
         return policy.sample(np.asarray(obs), rng or np.random.default_rng())[0]
 
+    def action_outputs(self, X: np.ndarray) -> np.ndarray:
+        """The network's logits (discrete) or mean action (Box) for raw observations ``X``
+        (n, d), float64: what a teacher of `sreinforce.imitation` reads."""
+        with torch.no_grad():
+            return self.net(torch.as_tensor(np.asarray(X), dtype=torch.float32))[0].double().numpy()
+
     def weights(self) -> dict[str, torch.Tensor]:
         """The policy network's state_dict as standalone tensors (the parameters are views of
         FlatAdam's buffer)."""

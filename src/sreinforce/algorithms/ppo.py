@@ -424,6 +424,13 @@ class PPO:
             return policy.greedy(np.asarray(obs))
         return policy.sample(np.asarray(obs), rng or np.random.default_rng())[0]
 
+    def action_outputs(self, X: np.ndarray) -> np.ndarray:
+        """The actor's logits (discrete) or mean action (Box) for raw observations ``X``
+        (normalised here with the frozen statistics), float64, as ``Agent.action_outputs``."""
+        x = np.asarray(X, dtype=np.float32)
+        with torch.no_grad():
+            return self.net.actor(torch.from_numpy(self.obs_norm.frozen()(x))).double().numpy()
+
     def evaluate(self, episodes: int | None = None, greedy: bool = False,
                  policy: Any = None, seed: int | None = None) -> dict[str, Any]:
         """Mean/std return over fresh episodes (env seeds 10000+i), sampling or greedy."""

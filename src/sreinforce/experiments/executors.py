@@ -22,9 +22,10 @@ EXECUTORS = ("local", "ray")
 def run_job(job: Job) -> dict[str, Any]:
     """Train one run into ``job.out``; an interrupted run (no summary.json) resumes from its
     last checkpoint when it has one with the same config, else starts afresh."""
-    from sreinforce.algorithms import registry
+    from sreinforce.algorithms import load, registry
     from sreinforce.algorithms.rundir import CHECKPOINT, load_config
     from sreinforce.config import Config
+    from sreinforce.imitation.final import finish
     from sreinforce.runio import read_json
 
     start = time.time()
@@ -32,19 +33,23 @@ def run_job(job: Job) -> dict[str, Any]:
     cls = registry()[config.algo]
     out = Path(job.out)
     agent = None
-    if (out / CHECKPOINT).exists() and load_config(out) == config:
+    if (out / "summary.json").exists() and load_config(out) == config:
+        agent = load(out)  # trained; only the final distillation is missing
+    elif (out / CHECKPOINT).exists() and load_config(out) == config:
         try:
             agent = cls.resume(out)
         except UserError:  # a damaged checkpoint: start the run again
             agent = None
-    if agent is not None:
-        if agent.remaining() > 0:
-            agent.learn(agent.remaining(), out=out, progress=False)
-        else:
-            from sreinforce.runio import write_json
-            write_json(out / "summary.json", agent.summary())
-    else:
-        cls(config=config).learn(out=out, progress=False, force=True)
+        if agent is not None:
+            if agent.remaining() > 0:
+                agent.learn(agent.remaining(), out=out, progress=False)
+            else:
+                from sreinforce.runio import write_json
+                write_json(out / "summary.json", agent.summary())
+    if agent is None:
+        agent = cls(config=config)
+        agent.learn(out=out, progress=False, force=True)
+    finish(agent, out)
     summary = read_json(Path(job.out) / "summary.json")
     return {"name": job.name, "start": start, "end": time.time(), "host": platform.node(),
             "final_return": summary["final_return"]}

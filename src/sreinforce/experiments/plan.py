@@ -37,7 +37,9 @@ class Job:
         return f"{self.preset}/{self.algo}/seed{self.seed}"
 
     def finished(self) -> bool:
-        return (Path(self.out) / "summary.json").exists()
+        from sreinforce.imitation.final import finished
+
+        return finished(self.out, self.config)
 
 
 def parse_override(text: str) -> tuple[str, Any]:
@@ -128,7 +130,8 @@ def check_finished(jobs: list[Job]) -> None:
     for job in jobs:
         if not job.finished():
             continue
-        recorded = read_json(Path(job.out) / "config.json")["config"]
+        # through Config: a field added since the run was made reads as its default
+        recorded = Config.from_dict(read_json(Path(job.out) / "config.json")["config"]).to_dict()
         planned = json.loads(json.dumps(job.config))
         if recorded != planned:
             diff = sorted(k for k in set(recorded) | set(planned)

@@ -30,6 +30,8 @@ GOALS = {
     "MountainCarContinuous-v0": (85.0, "mean", 85.0),
 }
 PPO_ALGOS = ("ppo", "s-ppo")
+FORMULA_KEYS = ("symbolic_eval_greedy", "final_formula_eval_greedy")
+"""The online formula (S-PPO) and the one --final-distill made after training (any algo)."""
 BOOTSTRAP = 2000
 
 
@@ -74,7 +76,7 @@ def ppo_section(env: str, runs: list[dict[str, Any]]) -> dict[str, Any] | None:
         out["reference"] = {"source": "rl-baselines3-zoo benchmark.md, PPO", "return": ret,
                             "steps": steps}
     for algo in PPO_ALGOS:
-        for key in ("nn_eval_greedy", "symbolic_eval_greedy"):
+        for key in ("nn_eval_greedy",) + FORMULA_KEYS:
             vals = _per_seed(runs, algo, key)
             if vals:
                 out["iqm"][f"{algo}/{key}"] = iqm_interval(list(vals.values()))
@@ -90,24 +92,29 @@ def ppo_section(env: str, runs: list[dict[str, Any]]) -> dict[str, Any] | None:
                 out["goals"].append({"goal": f"{algo} nn_eval_greedy mean >= {net_goal:g}",
                                      "pass": mean >= net_goal, "value": f"{mean:.2f}",
                                      "by": mean - net_goal})
-        sym = _per_seed(runs, "s-ppo", "symbolic_eval_greedy")
-        if sym:
-            v = np.array(list(sym.values()))
-            if rule == "every seed":
-                ok, value = bool(v.min() >= sym_goal), f"min {v.min():.2f}"
-            elif rule == "mean":
-                ok, value = bool(v.mean() >= sym_goal), f"mean {v.mean():.2f}"
-            else:  # a share of 4 in 5 seeds
-                share = float(np.mean(v >= sym_goal))
-                ok, value = share >= 0.8, f"{int((v >= sym_goal).sum())} of {len(v)} seeds"
-            out["goals"].append({"goal": f"s-ppo symbolic_eval_greedy >= {sym_goal:g} ({rule})",
-                                 "pass": ok, "value": value})
+        for algo in PPO_ALGOS:
+            for key in FORMULA_KEYS:
+                sym = _per_seed(runs, algo, key)
+                if sym:
+                    out["goals"].append(_formula_goal(algo, key, sym, rule, sym_goal))
         if diff is not None:
             ok = bool(diff["mean"] >= -diff["se"]) if math.isfinite(diff["se"]) else None
             out["goals"].append({"goal": "S-PPO network not worse than PPO's: mean paired "
                                          "difference >= -1 SE", "pass": ok,
                                  "value": f"{diff['mean']:.2f} +- {diff['se']:.2f}"})
     return out
+
+
+def _formula_goal(algo: str, key: str, sym: dict[int, float], rule: str,
+                  goal: float) -> dict[str, Any]:
+    v = np.array(list(sym.values()))
+    if rule == "every seed":
+        ok, value = bool(v.min() >= goal), f"min {v.min():.2f}"
+    elif rule == "mean":
+        ok, value = bool(v.mean() >= goal), f"mean {v.mean():.2f}"
+    else:  # a share of 4 in 5 seeds
+        ok, value = float(np.mean(v >= goal)) >= 0.8, f"{int((v >= goal).sum())} of {len(v)} seeds"
+    return {"goal": f"{algo} {key} >= {goal:g} ({rule})", "pass": ok, "value": value}
 
 
 def render(preset: str, section: dict[str, Any]) -> list[str]:

@@ -47,7 +47,8 @@ DSP_LUNARLANDER = [
     "0.24326721693967257*div(div(s3, log(sin(1.019536868443063))), s5 - s2)"
     " - 0.07620830192712105 + 0.07787010100098943",
 ]
-EVAL_KEYS = ("nn_eval", "nn_eval_greedy", "symbolic_eval", "symbolic_eval_greedy")
+EVAL_KEYS = ("nn_eval", "nn_eval_greedy", "symbolic_eval", "symbolic_eval_greedy",
+             "final_formula_eval_greedy")
 
 
 # --- reading ------------------------------------------------------------------------------
@@ -395,17 +396,20 @@ def render_markdown(report: dict[str, Any]) -> str:
               "Evaluations: per-seed means on env seeds 10000+i (`summary.json`), then mean +- std "
               "over seeds. SR share = SR engine seconds / run wall seconds. Fidelity: median "
               f"held-out R2 over the fits of the last {LAST_FITS} fit episodes, and the share of "
-              "held-out states where the formula's argmax equals the NN's.", "",
+              "held-out states where the formula's argmax equals the NN's. Final formula: the one "
+              "--final-distill made after training (DAgger, selection by return, CMA-ES).", "",
               "| preset | algo | seeds | final_return | NN sampling | NN greedy | symbolic "
-              "sampling | symbolic greedy | SR share | R2 held-out | argmax agree | IS episodes "
-              "| run seconds (mean) |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+              "sampling | symbolic greedy | final formula greedy | SR share | R2 held-out | argmax "
+              "agree | IS episodes | run seconds (mean) |",
+              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for preset, p in report["presets"].items():
         for algo, r in p["algos"].items():
             lines.append(
                 f"| {preset} | {algo} | {len(r['seeds'])} | {_pm(r['final_return'])} | "
                 f"{_pm(r.get('nn_eval'))} | {_pm(r.get('nn_eval_greedy'))} | "
                 f"{_pm(r.get('symbolic_eval'))} | {_pm(r.get('symbolic_eval_greedy'))} | "
-                f"{_pct(r.get('sr_share'))} | {_pm(r.get('r2_heldout_median'), 3)} | "
+                f"{_pm(r.get('final_formula_eval_greedy'))} | {_pct(r.get('sr_share'))} | "
+                f"{_pm(r.get('r2_heldout_median'), 3)} | "
                 f"{_pm(r.get('argmax_agree'), 3)} | {_pm(r.get('is_episodes'), 0)} | "
                 f"{r['wall_seconds']['mean']:.1f} |")
     ppo = [(preset, p["ppo"]) for preset, p in report["presets"].items() if "ppo" in p]

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import csv
-import io
 import re
 from dataclasses import fields
 from pathlib import Path
@@ -61,9 +59,9 @@ def run(args: argparse.Namespace) -> int:
     """Distil ``args.teacher`` and write policy.json, report.json, equations.csv."""
     import torch
 
-    from sreinforce.imitation.api import DistillConfig, distill_teacher, equation_table
+    from sreinforce.imitation.api import DistillConfig, distill_teacher
+    from sreinforce.imitation.final import write_outputs
     from sreinforce.imitation.teachers import load_teacher
-    from sreinforce.runio import atomic_write, write_json
 
     torch.set_num_threads(1)
     known = {f.name for f in fields(DistillConfig)}
@@ -82,16 +80,8 @@ def run(args: argparse.Namespace) -> int:
     if (out / "policy.json").exists() and not args.force:
         raise UserError(f"'{out / 'policy.json'}' exists: pass --force to replace it or "
                         "--out elsewhere")
-    out.mkdir(parents=True, exist_ok=True)
     policy, report = distill_teacher(teacher, config=config, log=print)
-    write_json(out / "report.json", report)
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, ["output", "complexity", "loss", "return", "formula", "chosen"],
-                            lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(equation_table(report))
-    atomic_write(out / "equations.csv", buf.getvalue())
-    write_json(out / "policy.json", policy.to_json())
+    write_outputs(out, policy, report)
     print(policy)
     print(f"validation return {report['validation_return']:.1f} (teacher "
           f"{report['teacher_validation_return']['mean']:.1f}), nodes {report['nodes']}, "

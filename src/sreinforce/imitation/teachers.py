@@ -133,24 +133,22 @@ def _run_teacher(run_dir: Path, env_id: str | None) -> Teacher:
 
 
 def teacher_from_agent(agent: Any, name: str | None = None) -> Teacher:
-    """An agent of ours (anything with ``net``: a `PolicyNet`, ``config.env`` and
-    ``make_env``) as a teacher: softmax probabilities / logits, or the Gaussian's mean."""
-    import torch
-
-    net = agent.net
+    """An agent of ours (REINFORCE family or PPO: anything with ``action_outputs``,
+    ``config.env`` and ``make_env``) as a teacher: softmax probabilities / logits, or the
+    Gaussian's mean. Observation normalisation (PPO) happens inside ``action_outputs``, so
+    the teacher reads raw observations as the formula will."""
+    discrete = isinstance(agent.make_env().action_space, gym.spaces.Discrete)
 
     def targets(x: np.ndarray) -> np.ndarray:
-        with torch.no_grad():
-            out, _ = net(torch.as_tensor(x, dtype=torch.float32))
-            return (torch.softmax(out, -1) if net.discrete else out).numpy()
-
-    def logits(x: np.ndarray) -> np.ndarray:
-        with torch.no_grad():
-            return net(torch.as_tensor(x, dtype=torch.float32))[0].numpy()
+        out = agent.action_outputs(x)
+        if not discrete:
+            return out
+        z = np.exp(out - out.max(axis=1, keepdims=True))
+        return z / z.sum(axis=1, keepdims=True)
 
     return Teacher(name or f"{agent.config.algo} agent", agent.config.env, agent.make_env,
-                   targets, logits if net.discrete else None,
-                   None if net.discrete else targets,
+                   targets, agent.action_outputs if discrete else None,
+                   None if discrete else agent.action_outputs,
                    info={"kind": "run", "algo": agent.config.algo,
                          "episodes": int(agent.episode)})
 

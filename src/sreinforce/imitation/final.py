@@ -1,0 +1,77 @@
+"""``--final-distill``: after training, distil the run's own network into its final formula.
+
+The learner ignores the flag; `sreinforce train`, `resume` and `experiment` call `finish` after
+``learn``. It runs `distill_teacher` (DAgger rounds, selection by return, CMA-ES constants) with
+the run's network as the teacher and writes, as ``sreinforce distill --teacher RUN_DIR`` does,
+``RUN_DIR/distill/{policy.json, report.json, equations.csv}``, then adds to summary.json the
+formula's greedy return on the run's evaluation episodes (env seeds 10000+i, the same as
+``nn_eval_greedy``) as ``final_formula_eval_greedy``. The online formula (``symbolic_eval*``,
+policy.json) is left as it was, so both can be compared on the same seeds.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from pathlib import Path
+from typing import Any
+
+from sreinforce.imitation.api import DistillConfig, distill_teacher, equation_table
+from sreinforce.imitation.teachers import teacher_from_agent
+from sreinforce.policies.symbolic import SymbolicPolicy
+from sreinforce.runio import atomic_write, read_json, write_json
+
+SUMMARY_KEY = "final_formula_eval_greedy"
+"""The summary.json key `finish` adds; a run with final_distill is finished once it is there."""
+
+
+def distill_config(config: Any, discrete: bool) -> DistillConfig:
+    """The `DistillConfig` of a run's final distillation: the run's GP function set and seed,
+    its final_distill_* settings, logits (discrete) or the unclipped mean (Box) as targets
+    (the targets that won on validation in results/distill, docs/choices.md)."""
+    return DistillConfig(rounds=config.final_distill_rounds,
+                         tune_evaluations=config.final_distill_tune,
+                         functions=tuple(config.sr_functions), seed=config.seed,
+                         target="logits" if discrete else "unclipped").validate()
+
+
+def write_outputs(out: Path, policy: SymbolicPolicy, report: dict[str, Any]) -> None:
+    """policy.json, report.json and equations.csv (the best round's equation table)."""
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / "report.json", report)
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, ["output", "complexity", "loss", "return", "formula", "chosen"],
+                            lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(equation_table(report))
+    atomic_write(out / "equations.csv", buf.getvalue())
+    write_json(out / "policy.json", policy.to_json())
+
+
+def finish(agent: Any, run_dir: str | Path, log: Any = lambda s: None) -> dict[str, Any] | None:
+    """Run the final distillation of a trained ``agent`` whose run directory is ``run_dir``,
+    if its config asks for it (``final_distill``); returns the summary keys added, else None."""
+    config = agent.config
+    if not config.final_distill:
+        return None
+    run_dir = Path(run_dir)
+    teacher = teacher_from_agent(agent, name=str(run_dir))
+    policy, report = distill_teacher(teacher, config=distill_config(config, teacher.discrete),
+                                     log=log)
+    write_outputs(run_dir / "distill", policy, report)
+    added = {SUMMARY_KEY: agent.evaluate(greedy=True, policy=policy),
+             "final_expressions": {k: str(e) for k, e in policy.expressions.items()},
+             "final_nodes": report["nodes"],
+             "final_distill_seconds": report["seconds"]}
+    summary = read_json(run_dir / "summary.json")
+    summary.update(added)
+    write_json(run_dir / "summary.json", summary)
+    return added
+
+
+def finished(run_dir: str | Path, config: Any) -> bool:
+    """summary.json exists and, where the config asks for a final distillation, holds it."""
+    path = Path(run_dir) / "summary.json"
+    if not path.exists():
+        return False
+    return not config.get("final_distill", False) or SUMMARY_KEY in read_json(path)

@@ -1,0 +1,78 @@
+"""--final-distill and PPO runs as teachers: DAgger + selection by return on a trained run."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import torch
+
+from sreinforce.cli import main
+from sreinforce.experiments.plan import Job, check_finished
+from sreinforce.policies.symbolic import SymbolicPolicy
+
+
+def test_a_normalised_ppo_run_teaches_on_raw_observations(tmp_path):
+    """ppo-acrobot normalises observations: the teacher must apply the run's statistics."""
+    from sreinforce.algorithms import load
+    from sreinforce.imitation.teachers import load_teacher
+
+    run = tmp_path / "acro"
+    assert main(["train", "--preset", "ppo-acrobot", "--algo", "ppo", "--total-steps", "2048",
+                 "--n-envs", "4", "--eval-episodes", "2", "--quiet", "--out", str(run)]) == 0
+    agent, teacher = load(run), load_teacher(str(run))
+    env = agent.make_env()
+    rng = np.random.default_rng(0)
+    X = np.stack([env.observation_space.sample() for _ in range(64)]).astype(np.float32)
+    X[:, :4] = rng.uniform(-1, 1, (64, 4))  # cos/sin entries inside [-1, 1]
+    logits = teacher.targets(X, "logits")
+    with torch.no_grad():
+        raw = agent.net.actor(torch.from_numpy(X)).double().numpy()
+    assert not np.allclose(logits, raw, atol=1e-3)  # normalisation changes the outputs
+    assert teacher.act_batch(X).tolist() == [int(agent.predict(x)) for x in X]
+    probs = teacher.targets(X)
+    assert np.allclose(probs.sum(1), 1.0) and np.allclose(np.log(probs) - np.log(probs[:, -1:]),
+                                                         logits - logits[:, -1:], atol=1e-6)
+
+
+def test_final_distill_writes_a_formula_that_controls(tmp_path):
+    run = tmp_path / "cp"
+    assert main(["train", "--preset", "ppo-cartpole", "--algo", "ppo", "--total-steps", "16384",
+                 "--final-distill", "--final-distill-rounds", "1", "--final-distill-tune", "4",
+                 "--eval-episodes", "20", "--quiet", "--out", str(run)]) == 0
+    summary = json.loads((run / "summary.json").read_text())
+    final = summary["final_formula_eval_greedy"]
+    assert final["episodes"] == 20
+    assert final["mean"] >= 3 * 22.0  # a random CartPole policy averages about 22
+    report = json.loads((run / "distill" / "report.json").read_text())
+    assert len(report["rounds"]) == 2 and report["teacher"]["kind"] == "run"
+    assert (run / "distill" / "equations.csv").read_text().startswith("output,complexity")
+    policy = SymbolicPolicy.from_json(json.loads((run / "distill" / "policy.json").read_text()))
+    assert list(policy.expressions) == ["logit(a0)"]
+    assert summary["final_expressions"] == {k: str(e) for k, e in policy.expressions.items()}
+    assert all(n <= 30 for n in summary["final_nodes"])
+
+
+def test_a_run_is_finished_only_once_its_final_distillation_is_written(tmp_path):
+    from sreinforce.config import from_preset
+
+    config = from_preset("ppo-cartpole", algo="ppo", final_distill=True).to_dict()
+    job = Job("ppo-cartpole", "ppo", 0, str(tmp_path), config)
+    assert not job.finished()
+    (tmp_path / "summary.json").write_text(json.dumps({"final_return": 1.0}))
+    assert not job.finished()
+    (tmp_path / "summary.json").write_text(json.dumps({"final_formula_eval_greedy": {}}))
+    assert job.finished()
+    # a run recorded before the final_distill fields existed matches a plan with their defaults
+    plain = from_preset("ppo-cartpole", algo="ppo").to_dict()
+    old = {k: v for k, v in plain.items() if not k.startswith("final_distill")}
+    (tmp_path / "config.json").write_text(json.dumps({"config": old}))
+    check_finished([Job("ppo-cartpole", "ppo", 0, str(tmp_path), plain)])
+
+
+def test_final_distill_with_a_function_operon_lacks_is_refused(tmp_path, capsys):
+    assert main(["train", "--preset", "ppo-cartpole", "--algo", "ppo", "--final-distill",
+                 "--sr-functions", "add,neg", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "operon" in err[0] and "neg" in err[0]
+    assert not (tmp_path / "x").exists()
