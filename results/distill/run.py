@@ -100,18 +100,26 @@ def run(env_id: str, variant: str = "") -> None:
     extra = dict(extra)
     for item in filter(None, variant.split(",")):
         key, _, value = item.partition("=")
-        extra[key] = type(getattr(DistillConfig(), key))(value)
+        extra[key] = value if key == "teacher" else type(getattr(DistillConfig(), key))(value)
     stem = env_id + (f".{variant.replace('=', '-').replace(',', '.')}" if variant else "")
-    spec = f"sb3:{algo}:{HERE / 'teachers' / env_id / 'model.zip'}"
+    if "teacher" in extra:  # a run directory of ours (config.json + model.pt + summary.json)
+        run_dir = HERE / extra.pop("teacher")
+        spec, algo = str(run_dir), json.loads((run_dir / "config.json").read_text())[
+            "config"]["algo"]
+        name = f"our {algo.upper()} ({run_dir.relative_to(HERE.parent.parent)})"
+        teacher_seconds = json.loads((run_dir / "summary.json").read_text())["wall_seconds"]
+    else:
+        spec = f"sb3:{algo}:{HERE / 'teachers' / env_id / 'model.zip'}"
+        name = f"SB3 {algo.upper()} ({spec.split(':', 2)[2].split('results/')[-1]})"
+        teacher_seconds = json.loads((HERE / "teachers" / env_id / "seconds.json")
+                                     .read_text())["seconds"]
     teacher = load_teacher(spec, env_id)
     env = make_env(env_id)
     wall, cpu = time.perf_counter(), time.process_time()
     policy, report = distill_teacher(teacher, config=DistillConfig(**extra), log=print)
     wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     formula = returns(env, policy, SEEDS)
-    out = {"teacher": f"SB3 {algo.upper()} ({spec.split(':', 2)[2].split('results/')[-1]})",
-           "teacher_seconds": json.loads((HERE / "teachers" / env_id / "seconds.json")
-                                         .read_text())["seconds"],
+    out = {"teacher": name, "teacher_seconds": teacher_seconds,
            "teacher_return": stats(returns(env, teacher, SEEDS)),
            "formula_return": stats(formula), "seconds": round(wall, 1),
            "cpu_seconds": round(cpu, 1), "nodes": report["nodes"],
