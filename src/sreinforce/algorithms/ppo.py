@@ -352,6 +352,13 @@ class PPO(Learner):
             raise UserError(f"this run has no '{kind}' policy (it was trained with {self.algo})")
         return self._numpy_policy()
 
+    def action_outputs(self, X: np.ndarray) -> np.ndarray:
+        """The actor's logits (discrete) or mean action (Box) for raw observations ``X``
+        (normalised here with the frozen statistics), float64, as ``Agent.action_outputs``."""
+        x = np.asarray(X, dtype=np.float32)
+        with torch.no_grad():
+            return self.net.actor(torch.from_numpy(self.obs_norm.frozen()(x))).double().numpy()
+
     def teacher_targets(self, X: np.ndarray) -> np.ndarray:
         """pi_theta(k|s) (discrete, the fitted outputs) or mu(s) for raw states ``X``."""
         with torch.no_grad():
