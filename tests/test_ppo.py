@@ -273,3 +273,28 @@ def test_async_vector_env_gives_the_same_bytes_as_sync(tmp_path):
             out=tmp_path / mode, progress=False)
     for name in ("metrics.csv", "updates.csv"):
         assert (tmp_path / "sync" / name).read_bytes() == (tmp_path / "async" / name).read_bytes()
+
+
+def test_s_ppo_formula_on_a_share_of_the_envs(tmp_path):
+    """is_envs=3 of 8: in formula rollouts envs 0-2 follow pi_sym, envs 3-7 pi_theta, whose
+    samples keep PPO's own ratio (behaviour log-prob = the network's)."""
+    import csv
+
+    from sreinforce.algorithms.s_ppo import SPPO
+
+    out = tmp_path / "share"
+    agent = SPPO.from_preset("ppo-cartpole", seed=0, total_steps=8192, sr_start=8,
+                             sr_every=4, is_start=12, is_stop=28, sr_population=100,
+                             sr_warm_population=50, sr_generations=3, eval_episodes=2,
+                             is_envs=3, is_ratio="decoupled", sr_sync=True)
+    agent.learn(out=out, progress=False)
+    rows = list(csv.DictReader((out / "metrics.csv").open()))
+    sym = {int(r["env"]) for r in rows if r["sampler"] == "sym"}
+    assert sym and sym <= {0, 1, 2}
+    in_window = [r for r in rows if 12 * 256 < int(r["step"]) <= 29 * 256]
+    assert any(r["sampler"] == "nn" and int(r["env"]) >= 3 for r in in_window)
+    assert agent.is_rollouts == 5
+    # a weight of exactly 1 where the network acted: its behaviour log-prob is its own
+    raw = np.zeros((8, 4))
+    _, logp = agent._act("sym", raw, raw.astype(np.float32), np.random.default_rng(0))
+    assert np.isnan(logp[3:]).all() and np.isfinite(logp[:3]).all()

@@ -166,6 +166,8 @@ class Config:
                           "clipped as PPO clips (dual clip at is_clip); 'decoupled' = ratio "
                           "pi_theta/pi_old clipped as PPO clips, times the truncated IS weight "
                           "min(pi_old/pi_sym, is_clip) (docs/choices.md)", default="behaviour")
+    is_envs: int = _help("S-PPO: envs the formula drives in a formula rollout (the first N; "
+                         "the others keep pi_theta); 0 = all (whole rollouts)", default=0)
     sr_states: int = _help("S-PPO: states per fit: the latest whole rollouts that hold at "
                            "least this many, a seeded random subset of each rollout where one "
                            "holds more", default=2048)
@@ -303,6 +305,8 @@ class Config:
             (self.target_kl >= 0, "target_kl must be >= 0 (0 = no early stop)"),
             (self.clip_obs > 0, f"clip_obs must be > 0, got {self.clip_obs}"),
             (self.sr_states >= 1, "sr_states must be >= 1"),
+            (0 <= self.is_envs <= self.n_envs,
+             f"is_envs must be in 0..n_envs ({self.n_envs}), got {self.is_envs}"),
             (self.is_ratio in ("behaviour", "decoupled"),
              f"is_ratio must be behaviour or decoupled, got '{self.is_ratio}'"),
             (self.sde_sample_freq == -1 or self.sde_sample_freq >= 1,
@@ -365,7 +369,7 @@ PPO_FIELDS = ("total_steps", "n_envs", "vector_env", "n_steps", "batch_size", "n
               "gae_lambda", "clip_range", "anneal_clip", "clip_range_vf", "vf_coef",
               "max_grad_norm", "normalize_advantage", "target_kl", "normalize_obs",
               "normalize_reward", "clip_obs", "log_std_init", "ortho_init", "use_sde",
-              "sde_sample_freq", "is_ratio", "sr_states")
+              "sde_sample_freq", "is_ratio", "sr_states", "is_envs")
 
 # `--algo ppo` without a preset starts from SB3's PPO defaults: 64x64 tanh, lr 3e-4.
 PPO_DEFAULTS: dict[str, Any] = dict(hidden=(64, 64), activation="tanh", lr=3e-4, gamma=0.99,

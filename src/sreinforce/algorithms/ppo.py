@@ -126,6 +126,10 @@ class PPO(Learner):
         """Actions for one vector step and, for a formula rollout, their log-probabilities."""
         return self._policy.step(obs_n, rng), None
 
+    def _env_sampler(self, sampler: str, env: int) -> str:
+        """Which policy drove ``env`` in a rollout of ``sampler`` (metrics.csv's column)."""
+        return sampler
+
     def _off_policy(self, net_logp: torch.Tensor, behaviour_logp: torch.Tensor
                     ) -> tuple[torch.Tensor, torch.Tensor]:
         """(log pi_old for the ratio, per-sample weight) of a rollout another policy
@@ -192,7 +196,8 @@ class PPO(Learner):
                 self.episode += 1
                 self.returns.append(ret)
                 rows.append({"episode": self.episode, "step": self.steps, "return": ret,
-                             "length": length, "sampler": sampler, "env": j})
+                             "length": length, "sampler": self._env_sampler(sampler, j),
+                             "env": j})
             if c.normalize_obs:
                 norm.rms.update(raw)
             if c.normalize_reward:
@@ -214,9 +219,10 @@ class PPO(Learner):
             actions_t = torch.from_numpy(act_buf.reshape(t_max * n, *act_shape))
             old_logp = self.net.log_prob_entropy(flat, actions_t)[0]
             weight = torch.ones(t_max * n)
-            if behav is not None:
-                old_logp, weight = self._off_policy(old_logp,
-                                                    torch.from_numpy(behav.reshape(-1)).float())
+            if behav is not None:  # NaN: an env the network drove (S-PPO's is_envs)
+                b = torch.from_numpy(behav.reshape(-1)).float()
+                b = torch.where(torch.isnan(b), old_logp, b)
+                old_logp, weight = self._off_policy(old_logp, b)
         values = v_all[:t_max * n].reshape(t_max, n)
         last_values = v_all[t_max * n:t_max * n + n]
         rewards = bootstrap_truncated(rew_buf, truncated_at, v_all[t_max * n + n:], gamma)

@@ -89,6 +89,19 @@ class SPPO(PPO):
              ) -> tuple[np.ndarray, np.ndarray | None]:
         if sampler != "sym":
             return super()._act(sampler, raw, obs_n, rng)
+        k = self.config.is_envs
+        if 0 < k < len(raw):  # the first k envs follow the formula, the others pi_theta
+            actions, _ = super()._act("nn", raw, obs_n, rng)
+            sym, logp_sym = self._act_sym(raw[:k], obs_n[:k], rng)
+            actions[:k] = sym
+            logp = np.full(len(raw), np.nan)  # NaN: the network's own log-probability
+            logp[:k] = logp_sym
+            return actions, logp
+        return self._act_sym(raw, obs_n, rng)
+
+    def _act_sym(self, raw: np.ndarray, obs_n: np.ndarray, rng: np.random.Generator
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """Formula actions and their behaviour log-probabilities for a batch of envs."""
         policy = self.distiller.policy
         if self.discrete:
             p = policy.probs(raw)
@@ -99,6 +112,10 @@ class SPPO(PPO):
         z = rng.standard_normal(mean.shape)
         logp = (-0.5 * z * z - np.log(std)).sum(1) - 0.5 * LOG_2PI * self.n_out
         return (mean + std * z).astype(np.float32), logp
+
+    def _env_sampler(self, sampler: str, env: int) -> str:
+        k = self.config.is_envs
+        return "nn" if sampler == "sym" and 0 < k <= env else sampler
 
     def _off_policy(self, net_logp: torch.Tensor, behaviour_logp: torch.Tensor
                     ) -> tuple[torch.Tensor, torch.Tensor]:
