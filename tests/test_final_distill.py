@@ -39,6 +39,7 @@ def test_final_distill_writes_a_formula_that_controls(tmp_path):
     run = tmp_path / "cp"
     assert main(["train", "--preset", "ppo-cartpole", "--algo", "ppo", "--total-steps", "16384",
                  "--final-distill", "--final-distill-rounds", "1", "--final-distill-tune", "4",
+                 "--final-distill-population", "500", "--final-distill-generations", "10",
                  "--eval-episodes", "20", "--quiet", "--out", str(run)]) == 0
     summary = json.loads((run / "summary.json").read_text())
     final = summary["final_formula_eval_greedy"]

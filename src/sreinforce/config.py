@@ -128,6 +128,11 @@ class Config:
                                       default=5)
     final_distill_tune: int = _help("CMA-ES evaluations of the final formula's constants "
                                     "(0 = no tuning)", default=40)
+    final_distill_population: int = _help("GP population of the final distillation's fits "
+                                          "(one-off, so larger than the online fits')",
+                                          default=3000)
+    final_distill_generations: int = _help("GP generations of the final distillation's fits",
+                                           default=40)
     # --- PPO and S-PPO only (algo ppo / s-ppo; SB3's names and defaults; docs/ppo.md) ---
     # For S-PPO, sr_start, sr_every, is_start and is_stop count updates, not episodes.
     total_steps: int = _help("PPO: env steps over all envs, rounded up to whole rollouts of "
@@ -221,6 +226,8 @@ class Config:
             (self.is_clip >= 0, "is_clip must be >= 0 (0 = no clipping)"),
             (self.final_distill_rounds >= 0, "final_distill_rounds must be >= 0"),
             (self.final_distill_tune >= 0, "final_distill_tune must be >= 0 (0 = no tuning)"),
+            (self.final_distill_population >= 2, "final_distill_population must be >= 2"),
+            (self.final_distill_generations >= 1, "final_distill_generations must be >= 1"),
         ]
         for ok, message in checks:
             if not ok:
@@ -420,7 +427,7 @@ PRESETS.update({
                          gae_lambda=0.95, gamma=0.9, n_epochs=10, ent_coef=0.0, lr=1e-3,
                          clip_range=0.2, use_sde=True, sde_sample_freq=4, checkpoint_every=5,
                          sr_start=8, sr_every=2, is_start=10, is_stop=20,
-                         sr_functions=("add", "sub", "mul", "div", "min", "max")),
+                         sr_functions=("add", "sub", "mul", "div")),
     "ppo-mountaincar": dict(_PPO, env="MountainCarContinuous-v0", total_steps=20_000,
                             normalize_obs=True, normalize_reward=True, n_envs=1, n_steps=8,
                             batch_size=256, gamma=0.9999, lr=7.77e-5, ent_coef=0.00429,

@@ -27,10 +27,13 @@ SUMMARY_KEY = "final_formula_eval_greedy"
 
 def distill_config(config: Any, discrete: bool) -> DistillConfig:
     """The `DistillConfig` of a run's final distillation: the run's GP function set and seed,
-    its final_distill_* settings, logits (discrete) or the unclipped mean (Box) as targets
-    (the targets that won on validation in results/distill, docs/choices.md)."""
+    its final_distill_* settings (rounds, CMA-ES budget, GP population and generations),
+    logits (discrete) or the unclipped mean (Box) as targets (the targets that won on
+    validation in results/distill, docs/choices.md)."""
     return DistillConfig(rounds=config.final_distill_rounds,
                          tune_evaluations=config.final_distill_tune,
+                         population=config.final_distill_population,
+                         generations=config.final_distill_generations,
                          functions=tuple(config.sr_functions), seed=config.seed,
                          target="logits" if discrete else "unclipped").validate()
 
