@@ -100,29 +100,42 @@ def run(env_id: str, variant: str = "") -> None:
     extra = dict(extra)
     for item in filter(None, variant.split(",")):
         key, _, value = item.partition("=")
-        extra[key] = value if key == "teacher" else type(getattr(DistillConfig(), key))(value)
-    stem = env_id + (f".{variant.replace('=', '-').replace(',', '.')}" if variant else "")
+        extra[key] = (value if key in ("teacher", "reuse")
+                      else tuple(value.split("+")) if key == "functions"
+                      else type(getattr(DistillConfig(), key))(value))
+    stem = _stem(env_id, variant)
     if "teacher" in extra:  # a run directory of ours (config.json + model.pt + summary.json)
         run_dir = HERE / extra.pop("teacher")
         spec, algo = str(run_dir), json.loads((run_dir / "config.json").read_text())[
             "config"]["algo"]
         name = f"our {algo.upper()} ({run_dir.relative_to(HERE.parent.parent)})"
         teacher_seconds = json.loads((run_dir / "summary.json").read_text())["wall_seconds"]
+        teacher_steps = json.loads((run_dir / "config.json").read_text())["config"][
+            "total_steps"]
     else:
         spec = f"sb3:{algo}:{HERE / 'teachers' / env_id / 'model.zip'}"
         name = f"SB3 {algo.upper()} ({spec.split(':', 2)[2].split('results/')[-1]})"
         teacher_seconds = json.loads((HERE / "teachers" / env_id / "seconds.json")
                                      .read_text())["seconds"]
+        teacher_steps = None
     teacher = load_teacher(spec, env_id)
     env = make_env(env_id)
-    wall, cpu = time.perf_counter(), time.process_time()
-    policy, report = distill_teacher(teacher, config=DistillConfig(**extra), log=print)
-    wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
+    if extra.pop("reuse", "") == "final":  # the run's own --final-distill result
+        policy = SymbolicPolicy.from_json(json.loads((run_dir / "distill" / "policy.json")
+                                                     .read_text()))
+        report = json.loads((run_dir / "distill" / "report.json").read_text())
+        wall, cpu = report["seconds"], None
+        extra = dict(report["config"], functions=list(report["config"]["functions"]),
+                     reused=f"{run_dir.name}/distill (sreinforce train --final-distill)")
+    else:
+        wall, cpu = time.perf_counter(), time.process_time()
+        policy, report = distill_teacher(teacher, config=DistillConfig(**extra), log=print)
+        wall, cpu = time.perf_counter() - wall, time.process_time() - cpu
     formula = returns(env, policy, SEEDS)
-    out = {"teacher": name, "teacher_seconds": teacher_seconds,
+    out = {"teacher": name, "teacher_seconds": teacher_seconds, "teacher_steps": teacher_steps,
            "teacher_return": stats(returns(env, teacher, SEEDS)),
            "formula_return": stats(formula), "seconds": round(wall, 1),
-           "cpu_seconds": round(cpu, 1), "nodes": report["nodes"],
+           "cpu_seconds": None if cpu is None else round(cpu, 1), "nodes": report["nodes"],
            "formulas": [f"{k} = {e}" for k, e in policy.expressions.items()],
            "semantics": policy.semantics, "best_round": report["best_round"],
            "config": {k: v for k, v in extra.items()}}
@@ -156,11 +169,24 @@ def run(env_id: str, variant: str = "") -> None:
 # LunarLanderContinuous: the PPO mean before clipping (validation 262.6 after tuning) over the
 # clipped action (249.9; its tuned constants were not kept).
 # CartPole: both targets score 500 on validation; the logit formula is the smaller one.
-CHOSEN = {"Pendulum-v1": "target=unclipped", "Acrobot-v1": "target=logits",
+# Second round (the PPO grid of results/ppo as teachers): per env, the grid run whose
+# --final-distill formula had the best validation return (seeds 50000..50029) among its 10 runs;
+# each beat the SB3-teacher variant on validation (Acrobot -74.8 vs -76.1, LunarLanderContinuous
+# 264.6 vs 262.6 after tuning, Pendulum -192.5 vs -451.5, MountainCar 94.9 vs 94.4).
+CHOSEN = {"Pendulum-v1": "teacher=teachers/Pendulum-v1-ppo-seed0,reuse=final",
+          "Acrobot-v1": "teacher=teachers/Acrobot-v1-ppo-seed4,reuse=final",
           "CartPole-v1": "target=logits",
           "LunarLander-v3": "rounds=3,candidates=8,tune_evaluations=0",  # the only run (time)
-          "LunarLanderContinuous-v3": "target=unclipped,tune_evaluations=40",
-          "MountainCarContinuous-v0": "target=unclipped,tune_evaluations=60"}
+          "LunarLanderContinuous-v3":
+              "teacher=teachers/LunarLanderContinuous-v3-ppo-seed0,reuse=final",
+          "MountainCarContinuous-v0":
+              "teacher=teachers/MountainCarContinuous-v0-s-ppo-seed0,reuse=final"}
+
+
+def _stem(env_id: str, variant: str) -> str:
+    """File name stem of one run: ENV or ENV.key-value.key-value (a teacher path flattened)."""
+    text = variant.replace("=", "-").replace(",", ".").replace("teachers/", "").replace("/", "_")
+    return env_id + (f".{text}" if variant else "")
 
 
 def _steps(env_id: str) -> int:
@@ -171,7 +197,7 @@ def summary() -> None:
     data = {}
     for env_id in PLAN:
         variant = CHOSEN.get(env_id, "")
-        stem = env_id + (f".{variant.replace('=', '-').replace(',', '.')}" if variant else "")
+        stem = _stem(env_id, variant)
         path = HERE / f"{stem}.json"
         if path.exists():
             data[env_id] = json.loads(path.read_text())
@@ -188,11 +214,12 @@ def summary() -> None:
                     f"({ref['semantics']})" if ref else "-")
         lines.append(
             f"| {env_id} | {goals[env_id]} | {d['teacher'].split(' (')[0]} "
-            f"{_steps(env_id):.0e} ({d['teacher_seconds']:.0f}) | "
+            f"{d.get('teacher_steps') or _steps(env_id):.0e} ({d['teacher_seconds']:.0f}) | "
             f"{d['teacher_return']['mean']:.1f} +- {d['teacher_return']['std']:.1f} | "
             f"{d['formula_return_before_tuning']['mean']:.1f} | "
             f"**{d['formula_return']['mean']:.1f}** +- {d['formula_return']['std']:.1f} | "
-            f"{ref_text} | {d['nodes']} | {d['seconds']:.0f} ({d['cpu_seconds']:.0f}) |")
+            f"{ref_text} | {d['nodes']} | {d['seconds']:.0f} "
+            f"({'-' if d['cpu_seconds'] is None else format(d['cpu_seconds'], '.0f')}) |")
     (HERE / "table.md").write_text("\n".join(lines) + "\n")
 
 
