@@ -170,7 +170,7 @@ class Config:
     is_ratio: str = _help("S-PPO formula rollouts: 'behaviour' = PPO's ratio pi_theta/pi_sym, "
                           "clipped as PPO clips (dual clip at is_clip); 'decoupled' = ratio "
                           "pi_theta/pi_old clipped as PPO clips, times the truncated IS weight "
-                          "min(pi_old/pi_sym, is_clip) (docs/choices.md)", default="behaviour")
+                          "min(pi_old/pi_sym, is_clip) (docs/choices.md)", default="decoupled")
     is_envs: int = _help("S-PPO: envs the formula drives in a formula rollout (the first N; "
                          "the others keep pi_theta); 0 = all (whole rollouts)", default=0)
     sr_states: int = _help("S-PPO: states per fit: the latest whole rollouts that hold at "

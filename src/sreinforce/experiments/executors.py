@@ -25,7 +25,7 @@ def run_job(job: Job) -> dict[str, Any]:
     from sreinforce.algorithms import load, registry
     from sreinforce.algorithms.rundir import CHECKPOINT, load_config
     from sreinforce.config import Config
-    from sreinforce.imitation.final import finish
+    from sreinforce.imitation.final import finish, same_training
     from sreinforce.runio import read_json
 
     start = time.time()
@@ -33,8 +33,9 @@ def run_job(job: Job) -> dict[str, Any]:
     cls = registry()[config.algo]
     out = Path(job.out)
     agent = None
-    if (out / "summary.json").exists() and load_config(out) == config:
+    if (out / "summary.json").exists() and same_training(load_config(out), config):
         agent = load(out)  # trained; only the final distillation is missing
+        agent.config = config
     elif (out / CHECKPOINT).exists() and load_config(out) == config:
         try:
             agent = cls.resume(out)

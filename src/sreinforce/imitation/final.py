@@ -58,6 +58,10 @@ def finish(agent: Any, run_dir: str | Path, log: Any = lambda s: None) -> dict[s
     if not config.final_distill:
         return None
     run_dir = Path(run_dir)
+    record = read_json(run_dir / "config.json")
+    if record["config"] != config.to_dict():  # the run was trained without these settings
+        record["config"] = config.to_dict()
+        write_json(run_dir / "config.json", record)
     teacher = teacher_from_agent(agent, name=str(run_dir))
     policy, report = distill_teacher(teacher, config=distill_config(config, teacher.discrete),
                                      log=log)
@@ -70,6 +74,17 @@ def finish(agent: Any, run_dir: str | Path, log: Any = lambda s: None) -> dict[s
     summary.update(added)
     write_json(run_dir / "summary.json", summary)
     return added
+
+
+FIELDS = ("final_distill", "final_distill_rounds", "final_distill_tune",
+          "final_distill_population", "final_distill_generations")
+"""Config fields that only the final distillation reads: a trained run whose config differs
+from a plan in these alone needs no retraining, only `finish`."""
+
+
+def same_training(recorded: Any, planned: Any) -> bool:
+    """Whether two Configs train the same run (they may differ in `FIELDS` only)."""
+    return recorded.replace(**{f: getattr(planned, f) for f in FIELDS}) == planned
 
 
 def finished(run_dir: str | Path, config: Any) -> bool:
