@@ -103,7 +103,7 @@ def main() -> None:
     args = ap.parse_args()
     torch.set_num_threads(1)
     report = {"machine": {"nproc": os.cpu_count(), "platform": platform.platform(),
-                          "note": "2-core CI-class machine, shared with other jobs"},
+                          "load_average_at_end": [round(x, 2) for x in os.getloadavg()]},
               "torch_threads": 1, "envs": {}}
     if OUT.exists():  # keep the other envs' entries of an earlier call
         report["envs"] = json.loads(OUT.read_text()).get("envs", {})

@@ -4,10 +4,12 @@ On the update clock u (``sr_start``, ``sr_every``, ``is_start``, ``is_stop`` cou
 
 1. ``install_due(u)``: the fit of u - sr_every becomes the symbolic policy pi_sym;
 2. the rollout of u is collected by pi_sym when ``use_is`` and ``is_start <= u <= is_stop``
-   and u % sr_every == 0 and a formula exists (whole rollouts, all envs), else by pi_theta.
-   A formula rollout's behaviour log-probabilities take the place of log pi_old in PPO's
-   ratio pi_theta / pi_sym, clipped as PPO clips, and for A < 0 also capped at ``is_clip``
-   (dual clip); discrete: a ~ pi_sym(.|s); Box: a = mu_sym(s) + sigma_theta(s) z, plain
+   and u % sr_every == 0 and a formula exists (whole rollouts, or the first ``is_envs``
+   envs), else by pi_theta. Default (``is_ratio='decoupled'``): PPO's ratio stays
+   pi_theta / pi_old, clipped as PPO clips, and each formula sample weighs
+   min(pi_old / pi_sym, is_clip); ``is_ratio='behaviour'``: the behaviour log-probabilities
+   take the place of log pi_old (ratio pi_theta / pi_sym, for A < 0 also capped at
+   ``is_clip``, dual clip); discrete: a ~ pi_sym(.|s); Box: a = mu_sym(s) + sigma_theta(s) z, plain
    Gaussian noise with the network's std (gSDE: its marginal std at s) (docs/choices.md);
 3. after the update, if u >= sr_start and u % sr_every == 0: one fit per output on the raw
    states of the latest rollouts (at least ``sr_states`` of them), targets pi_theta(k|s)
