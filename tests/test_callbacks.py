@@ -61,16 +61,25 @@ def test_callbacks_leave_the_training_bytes_alone(tmp_path):
     assert list(policy["expressions"]) == ["pi(a0)"]
 
 
-def test_cli_stop_at_return_exits_zero_with_a_finished_run(tmp_path, capsys):
+@pytest.mark.parametrize("argv, clock, stop", [
+    (["--preset", "cartpole", "--algo", "reinforce", "--episodes", "60", "--eval-freq", "5"],
+     "episodes", 5),
+    (["--preset", "ppo-cartpole", "--algo", "ppo", "--total-steps", "2560", "--eval-freq", "2"],
+     "updates", 2)])
+def test_cli_stop_at_return_exits_zero_with_a_finished_run(argv, clock, stop, tmp_path, capsys):
+    """--eval-freq counts episodes (REINFORCE) or updates (PPO); every CartPole return is >= 1,
+    so the run stops at the first evaluation and is a finished run."""
     out = tmp_path / "run"
-    code = main(["train", "--preset", "cartpole", "--algo", "reinforce", "--episodes", "60",
-                 "--eval-episodes", "2", "--eval-freq", "5", "--n-eval-episodes", "2",
-                 "--stop-at-return", "1", "--quiet", "--out", str(out)])
-    assert code == 0
+    assert main(["train", *argv, "--eval-episodes", "2", "--n-eval-episodes", "2",
+                 "--stop-at-return", "1", "--quiet", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["episodes"] == 5  # every CartPole return is >= 1
+    assert summary[clock] == stop
+    assert [r[clock[:-1]] for r in read_csv(out / "evaluations.csv")] == [str(stop)]
     assert (out / "best_model.pt").exists() and (out / "checkpoint.pt").exists()
     assert "run directory" in capsys.readouterr().out
+
+
+def test_stop_at_return_needs_eval_freq(tmp_path, capsys):
     assert main(["train", "--preset", "cartpole", "--stop-at-return", "1", "--quiet",
                  "--out", str(tmp_path / "x")]) == 2
     assert "--stop-at-return needs --eval-freq" in capsys.readouterr().err
@@ -174,16 +183,3 @@ def test_eval_callback_on_s_ppo_keeps_the_best_and_leaves_the_bytes_alone(tmp_pa
     assert again["mean"] == float(top["mean"])
     policy = json.loads((tmp_path / "eval" / "best_policy.json").read_text())
     assert list(policy["expressions"]) == ["pi(a0)"]
-
-
-def test_cli_eval_freq_on_a_ppo_preset_exits_zero(tmp_path, capsys):
-    out = tmp_path / "run"
-    code = main(["train", "--preset", "ppo-cartpole", "--algo", "ppo", "--total-steps", "2560",
-                 "--eval-episodes", "2", "--eval-freq", "2", "--n-eval-episodes", "2",
-                 "--stop-at-return", "1", "--quiet", "--out", str(out)])
-    assert code == 0
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["updates"] == 2  # every CartPole return is >= 1: stops at the first one
-    assert [r["update"] for r in read_csv(out / "evaluations.csv")] == ["2"]
-    assert (out / "best_model.pt").exists() and (out / "checkpoint.pt").exists()
-    assert "run directory" in capsys.readouterr().out

@@ -15,7 +15,9 @@ def _curve(rows: list[dict], key: str) -> tuple[np.ndarray, np.ndarray]:
     return np.array([p[0] for p in pts]), np.array([p[1] for p in pts])
 
 
-def plot_rewards(path: Path, runs: dict[str, list[dict]]) -> None:
+def _plot_pair(path: Path, runs: dict[str, list[dict]], keys: tuple[str, str],
+               titles: tuple[str, str], xlabel: str, ylabel: str, scale: float = 1.0) -> None:
+    """Two panels side by side, one curve per run for each of ``keys`` (iterations.csv)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -23,41 +25,31 @@ def plot_rewards(path: Path, runs: dict[str, list[dict]]) -> None:
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
     for name, rows in runs.items():
-        for ax, key in zip(axes, ("policy_reward", "monitor_reward"), strict=True):
+        for ax, key in zip(axes, keys, strict=True):
             x, y = _curve(rows, key)
-            ax.plot(x, y, label=name)
-    axes[0].set_title("mean reward of the policy-gradient batches")
-    axes[1].set_title("mean reward of the monitoring samples")
-    for ax in axes:
-        ax.set_xlabel("iteration (15 policy steps each)")
-        ax.set_ylabel("reward")
+            ax.plot(x, scale * y, label=name)
+    for ax, title in zip(axes, titles, strict=True):
+        ax.set_title(title)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
         ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_rewards(path: Path, runs: dict[str, list[dict]]) -> None:
+    _plot_pair(path, runs, ("policy_reward", "monitor_reward"),
+               ("mean reward of the policy-gradient batches",
+                "mean reward of the monitoring samples"),
+               "iteration (15 policy steps each)", "reward")
 
 
 def plot_in_range(path: Path, runs: dict[str, list[dict]]) -> None:
     """Share of valid monitoring molecules in range (predictor) and validity per iteration."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
-    for name, rows in runs.items():
-        for ax, key in zip(axes, ("monitor_in_range", "monitor_valid"), strict=True):
-            x, y = _curve(rows, key)
-            ax.plot(x, 100 * y, label=name)
-    axes[0].set_title("in 1 < logP < 4 (predictor), % of valid monitoring molecules")
-    axes[1].set_title("valid, % of monitoring molecules")
-    for ax in axes:
-        ax.set_xlabel("iteration")
-        ax.set_ylabel("%")
-        ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    _plot_pair(path, runs, ("monitor_in_range", "monitor_valid"),
+               ("in 1 < logP < 4 (predictor), % of valid monitoring molecules",
+                "valid, % of monitoring molecules"), "iteration", "%", scale=100.0)
 
 
 def draw_grid(path: Path, smiles: list[str], n: int = 12, per_row: int = 4) -> int:
