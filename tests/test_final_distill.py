@@ -60,10 +60,16 @@ def test_a_run_is_finished_only_once_its_final_distillation_is_written(tmp_path)
     config = from_preset("ppo-cartpole", algo="ppo", final_distill=True).to_dict()
     job = Job("ppo-cartpole", "ppo", 0, str(tmp_path), config)
     assert not job.finished()
+    (tmp_path / "config.json").write_text(json.dumps({"config": config}))
     (tmp_path / "summary.json").write_text(json.dumps({"final_return": 1.0}))
     assert not job.finished()
     (tmp_path / "summary.json").write_text(json.dumps({"final_formula_eval_greedy": {}}))
     assert job.finished()
+    # other final_distill_* settings planned: not finished (only the distillation is redone),
+    # and not a config clash either
+    more = dict(config, final_distill_rounds=config["final_distill_rounds"] + 3)
+    assert not Job("ppo-cartpole", "ppo", 0, str(tmp_path), more).finished()
+    check_finished([Job("ppo-cartpole", "ppo", 0, str(tmp_path), more)])
     # a run recorded before the final_distill fields existed matches a plan with their defaults
     plain = from_preset("ppo-cartpole", algo="ppo").to_dict()
     old = {k: v for k, v in plain.items() if not k.startswith("final_distill")}

@@ -250,3 +250,98 @@ def test_sac_unclipped_targets_are_the_pre_tanh_mean_scaled_to_the_bounds(tmp_pa
     names, _, columns = policy_factory(teacher, "protected", "unclipped")
     assert names == ["mu(a0)"]
     np.testing.assert_array_equal(columns(obs), raw)
+
+
+def test_viper_weights_are_the_lookahead_action_gap_of_the_teachers_critic(sb3_cartpole):
+    import copy
+
+    from sreinforce.imitation.dagger import trajectories
+    from sreinforce.imitation.viper import viper_weights
+
+    d, model, venv = sb3_cartpole
+    teacher = load_teacher(f"sb3:ppo:{d / 'model.zip'}", "CartPole-v1")
+    assert teacher._value is not None and teacher.gamma == model.gamma
+    assert teacher.reward_scale == pytest.approx(1 / math.sqrt(venv.ret_rms.var + venv.epsilon))
+    env = teacher.make()
+    episodes = trajectories(env, teacher, [7], 0)
+    w = viper_weights(teacher, env, episodes, [7])
+    assert w.shape == (len(episodes[0].obs),) and np.all(w >= 0) and w.max() > 0
+    # by hand at the third state: replay two actions, try both on copies, V from SB3 itself
+    env.reset(seed=7)
+    for a in episodes[0].actions[:2]:
+        env.step(int(a))
+    q = []
+    for a in (0, 1):
+        trial = copy.deepcopy(env)
+        obs, r, terminated, _, _ = trial.step(a)
+        import torch
+        with torch.no_grad():
+            v = model.policy.predict_values(model.policy.obs_to_tensor(
+                venv.normalize_obs(obs[None].astype(np.float32)))[0]).item()
+        q.append(r * teacher.reward_scale + model.gamma * (not terminated) * v)
+    assert w[2] == pytest.approx(abs(q[0] - q[1]), rel=1e-5)
+
+
+def test_viper_draw_follows_the_weights_and_uniform_draw_is_unchanged():
+    from sreinforce.imitation.dagger import Dataset
+
+    data = Dataset(np.empty((0, 2)), np.empty((0, 1)))
+    data.add(np.arange(8.0).reshape(4, 2), np.zeros((4, 1)), 0, np.array([0.0, 0.0, 3.0, 1.0]))
+    rows = data.draw(1000, np.random.default_rng(0), weighted=True)
+    assert set(rows) <= {2, 3} and len(rows) == 4
+    many = np.concatenate([data.draw(1000, np.random.default_rng(s), True) for s in range(300)])
+    assert np.mean(many == 2) == pytest.approx(0.75, abs=0.03)
+    assert list(data.draw(1000, np.random.default_rng(0), weighted=False)) == [0, 1, 2, 3]
+    data.add(np.zeros((2, 2)), np.zeros((2, 1)), 1)  # no weights given: 1 each
+    assert list(data.W) == [0.0, 0.0, 3.0, 1.0, 1.0, 1.0]
+
+
+def test_viper_distillation_runs_and_records_its_option(sb3_cartpole):
+    d, _, _ = sb3_cartpole
+    teacher = load_teacher(f"sb3:ppo:{d / 'model.zip'}", "CartPole-v1")
+    policy, report = distill_teacher(teacher, config=DistillConfig(rounds=1, weights="viper",
+                                                                   **TINY))
+    assert report["config"]["weights"] == "viper" and len(report["rounds"]) == 2
+    assert returns(make_env("CartPole-v1"), policy, range(3)).mean() > 9
+
+
+def test_anchored_candidate_drives_one_dimension_the_teacher_the_others():
+    from sreinforce.imitation.select import Anchored
+
+    def lander_mean(x):
+        return np.tile([0.3, -0.2], (len(x), 1))
+
+    teacher = Teacher("tests:lander", "LunarLanderContinuous-v3",
+                      lambda: make_env("LunarLanderContinuous-v3"), lander_mean)
+    _, make, _ = policy_factory(teacher, "protected")
+    d = [f"s{i}" for i in range(8)]
+    formula = make([Expression(Const(0.9), d), Expression(Var(0), d)])
+    obs = np.array([0.5, 1, 0, 0, 0, 0, 0, 0], dtype=np.float32)
+    np.testing.assert_allclose(Anchored(formula, teacher, 0).greedy(obs), [0.9, -0.2])
+    np.testing.assert_allclose(Anchored(formula, teacher, 1).greedy(obs), [0.3, 0.5])
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--weights", "viper", "--teacher", "{mc}"], "needs a discrete-action teacher"),
+    (["--anchor", "--teacher", "{cp}"], "--anchor needs a Box-action teacher"),
+])
+def test_viper_and_anchor_on_the_wrong_teacher_exit_2(sb3_cartpole, tmp_path, capsys, flags,
+                                                       message):
+    from pathlib import Path
+
+    d, _, _ = sb3_cartpole
+    mc = Path(__file__).resolve().parent.parent / "results" / "distill" / "teachers" / \
+        "MountainCarContinuous-v0-s-ppo-seed0"
+    flags = [f.format(mc=mc, cp=f"sb3:ppo:{d / 'model.zip'}") for f in flags]
+    env = [] if "{mc}" in " ".join(flags) or str(mc) in flags else ["--env", "CartPole-v1"]
+    assert main(["distill", *flags, *env, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("sreinforce: ") and err.count("\n") == 1 and message in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_viper_needs_a_critic():
+    from sreinforce.errors import UserError
+
+    with pytest.raises(UserError, match="needs a teacher with a critic"):
+        distill_teacher(_teacher(), config=DistillConfig(weights="viper", **TINY))

@@ -133,6 +133,10 @@ class Config:
                                           default=3000)
     final_distill_generations: int = _help("GP generations of the final distillation's fits",
                                            default=40)
+    final_distill_weights: str = _help("'viper': the final distillation's fits draw states in "
+                                       "proportion to max_a Q - min_a Q from the run's critic "
+                                       "(discrete actions, PPO runs or --baseline value); "
+                                       "'none': uniformly", default="none")
     # --- PPO and S-PPO only (algo ppo / s-ppo; SB3's names and defaults; docs/ppo.md) ---
     # For S-PPO, sr_start, sr_every, is_start and is_stop count updates, not episodes.
     total_steps: int = _help("PPO: env steps over all envs, rounded up to whole rollouts of "
@@ -228,6 +232,8 @@ class Config:
             (self.final_distill_tune >= 0, "final_distill_tune must be >= 0 (0 = no tuning)"),
             (self.final_distill_population >= 2, "final_distill_population must be >= 2"),
             (self.final_distill_generations >= 1, "final_distill_generations must be >= 1"),
+            (self.final_distill_weights in ("none", "viper"),
+             f"final_distill_weights must be none or viper, got '{self.final_distill_weights}'"),
         ]
         for ok, message in checks:
             if not ok:

@@ -12,6 +12,7 @@ with PPO; what happens after each episode besides training is callbacks.py's.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -209,6 +210,21 @@ class Agent(Learner):
         (n, d), float64: what a teacher of `sreinforce.imitation` reads."""
         with torch.no_grad():
             return self.net(torch.as_tensor(np.asarray(X), dtype=torch.float32))[0].double().numpy()
+
+    def critic(self) -> Callable[[np.ndarray], np.ndarray] | None:
+        """V(s) for raw observations (the value baseline), or None without one."""
+        if self.value_net is None:
+            return None
+
+        def values(X: np.ndarray) -> np.ndarray:
+            with torch.no_grad():
+                return self.value_net(torch.as_tensor(np.asarray(X), dtype=torch.float32)
+                                      ).double().numpy().reshape(len(X))
+        return values
+
+    def reward_scale(self) -> float:
+        """Factor from env rewards to the critic's scale (1: rewards are not rescaled)."""
+        return 1.0
 
     def weights(self) -> dict[str, torch.Tensor]:
         """The policy network's state_dict as standalone tensors (the parameters are views of

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -365,6 +366,21 @@ class PPO(Learner):
         with torch.no_grad():
             return self.net.actor(torch.from_numpy(self.obs_norm.frozen()(x))).double().numpy()
 
+    def critic(self) -> Callable[[np.ndarray], np.ndarray]:
+        """V(s) for raw observations (normalised with the frozen statistics)."""
+        def values(X: np.ndarray) -> np.ndarray:
+            x = np.asarray(X, dtype=np.float32)
+            with torch.no_grad():
+                return self.net.value(torch.from_numpy(self.obs_norm.frozen()(x))
+                                      ).double().numpy().reshape(len(x))
+        return values
+
+    def reward_scale(self) -> float:
+        """1 / the running return std where rewards are normalised (the critic's scale)."""
+        if not self.config.normalize_reward:
+            return 1.0
+        return float(1.0 / np.sqrt(self.ret_rms.var + 1e-8))
+
     def teacher_targets(self, X: np.ndarray) -> np.ndarray:
         """pi_theta(k|s) (discrete, the fitted outputs) or mu(s) for raw states ``X``."""
         with torch.no_grad():
@@ -421,9 +437,10 @@ class PPO(Learner):
         return None
 
     def weights(self) -> dict[str, Any]:
-        """model.pt's content: the networks' state_dict and the observation statistics."""
+        """model.pt's content: the networks' state_dict, the observation statistics and the
+        return statistics of reward normalisation (the critic's scale, `reward_scale`)."""
         return {"net": {k: v.clone() for k, v in self.net.state_dict().items()},
-                "obs_rms": self.obs_norm.rms.state()}
+                "obs_rms": self.obs_norm.rms.state(), "ret_rms": self.ret_rms.state()}
 
     @classmethod
     def load(cls, run_dir: str | Path) -> PPO:
@@ -445,6 +462,8 @@ class PPO(Learner):
                 model = torch.load(run_dir / "model.pt", weights_only=True)
                 agent.net.load_state_dict(model["net"])
                 agent.obs_norm.rms.load(model["obs_rms"])
+                if "ret_rms" in model:  # model.pt files before 2026-12-15 lack it
+                    agent.ret_rms.load(model["ret_rms"])
                 agent._policy = agent._numpy_policy()
             else:
                 raise UserError(f"'{run_dir}' has no checkpoint.pt or model.pt to load")

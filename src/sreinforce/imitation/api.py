@@ -23,6 +23,7 @@ from sreinforce.imitation.names import observation_names, renamed
 from sreinforce.imitation.select import returns
 from sreinforce.imitation.teachers import Teacher, load_teacher, teacher_from_agent
 from sreinforce.imitation.tune import tune_constants
+from sreinforce.imitation.viper import check_viper
 from sreinforce.policies.symbolic import SymbolicPolicy, output_names
 from sreinforce.symbolic.expression import Expression
 from sreinforce.symbolic.functions import SEMANTICS
@@ -76,6 +77,12 @@ class DistillConfig:
     clipping or tanh (`Teacher.targets`)."""
     semantics: str = "protected"
     """Operator semantics of the formula policy: 'protected' or 'dsp'."""
+    weights: str = "none"
+    """'viper': each fit's rows are drawn in proportion to VIPER's l(s) = max_a Q - min_a Q
+    (discrete teachers with a critic; `viper`). 'none': uniformly."""
+    anchor: bool = False
+    """Box teachers: score each output's candidates with the teacher driving the other action
+    dimensions (DSP's anchoring) instead of the current formulas."""
     env_names: bool = False
     """Name the formula inputs after the env's observation (x, theta, ...) where known."""
     seed: int = 0
@@ -98,6 +105,7 @@ class DistillConfig:
                    "tune_evaluations must be >= 0 and tune_episodes >= 1"),
                   (self.target in ("probs", "logits", "unclipped"),
                    "target must be 'probs', 'logits' or 'unclipped'"),
+                  (self.weights in ("none", "viper"), "weights must be 'none' or 'viper'"),
                   (self.semantics in SEMANTICS,
                    f"semantics must be one of {', '.join(SEMANTICS)}")]
         for ok, message in checks:
@@ -159,6 +167,11 @@ def distill_teacher(teacher: Teacher | str, env_id: str | None = None,
     var_names = (observation_names(teacher.env_id, d) if cfg.env_names else None) \
         or [f"s{i}" for i in range(d)]
     names, make, columns = policy_factory(teacher, cfg.semantics, cfg.target)
+    if cfg.weights == "viper":
+        check_viper(teacher)
+    if cfg.anchor and teacher.discrete:
+        raise UserError("--anchor needs a Box-action teacher (it fixes the other action "
+                        "dimensions to the teacher's)")
     val_seeds = [VAL_SEED_BASE + i for i in range(cfg.val_episodes)]
     teacher_val = returns(env, teacher, val_seeds)
     log(f"teacher {teacher.name} on {teacher.env_id}: validation return "

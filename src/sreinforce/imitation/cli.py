@@ -46,6 +46,11 @@ def add_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--target", choices=("probs", "logits", "unclipped"),
                    default=defaults.target, help="discrete: fit probabilities or logits; Box: "
                    "the clipped action (probs) or the action before clipping/tanh (unclipped)")
+    p.add_argument("--weights", choices=("none", "viper"), default=defaults.weights,
+                   help="viper: fit on states drawn in proportion to max_a Q - min_a Q "
+                   "(discrete teachers with a critic)")
+    p.add_argument("--anchor", action="store_true", help="Box: score each output's "
+                   "candidates with the teacher driving the other action dimensions (DSP)")
     p.add_argument("--env-names", action="store_true",
                    help="name the inputs after the observation (x, theta, ...) where known")
     p.add_argument("--functions", help="comma-separated GP function set "
@@ -70,7 +75,8 @@ def run(args: argparse.Namespace) -> int:
         values["episodes"] = args.episodes
     if args.functions:
         values["functions"] = tuple(f for f in args.functions.split(",") if f)
-    values.update(semantics=args.semantics, env_names=args.env_names, target=args.target)
+    values.update(semantics=args.semantics, env_names=args.env_names, target=args.target,
+                  weights=args.weights, anchor=args.anchor)
     config = DistillConfig(**{k: v for k, v in values.items() if k in known}).validate()
     _check_functions(config.functions)
     teacher = load_teacher(args.teacher, args.env, args.vec_normalize)

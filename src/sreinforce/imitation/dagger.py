@@ -6,6 +6,10 @@ teacher acts instead; beta_r = beta^r), labels the visited states with the teach
 the data set, refits every output warm-started from its previous Pareto front, and picks the
 formulas by return (`select.select_by_return`). The round kept is the one whose formulas score
 the highest mean return on the validation seeds.
+
+Options: ``weights='viper'`` resamples the fit's rows in proportion to VIPER's l(s)
+(`viper`); ``anchor`` scores each Box output's candidates with the teacher driving the other
+action dimensions (DSP's anchoring, `select`).
 """
 
 from __future__ import annotations
@@ -17,9 +21,10 @@ from typing import Any
 
 import numpy as np
 
-from sreinforce.algorithms.rollout import rollout
+from sreinforce.algorithms.rollout import Trajectory, rollout
 from sreinforce.imitation.select import MakePolicy, folded, returns, select_by_return
 from sreinforce.imitation.teachers import Teacher
+from sreinforce.imitation.viper import viper_weights
 from sreinforce.symbolic.expression import Expression
 from sreinforce.symbolic.regressor import SymbolicRegressor
 
@@ -39,11 +44,27 @@ class Dataset:
     Y: np.ndarray
     rounds: list[int] = field(default_factory=list)
     """Round that added each row."""
+    W: np.ndarray = field(default_factory=lambda: np.empty(0))
+    """Weight of each row (VIPER's l(s); 1 without weights)."""
 
-    def add(self, X: np.ndarray, Y: np.ndarray, round_: int) -> None:
+    def add(self, X: np.ndarray, Y: np.ndarray, round_: int,
+            W: np.ndarray | None = None) -> None:
         self.X = np.concatenate([self.X, X]) if len(self.X) else X
         self.Y = np.concatenate([self.Y, Y]) if len(self.Y) else Y
+        self.W = np.concatenate([self.W, np.ones(len(X)) if W is None else W])
         self.rounds += [round_] * len(X)
+
+    def draw(self, max_rows: int, rng: np.random.Generator, weighted: bool) -> np.ndarray:
+        """Row indices one fit sees: all rows (at most ``max_rows``, a seeded subsample), or
+        with ``weighted`` min(n, max_rows) rows drawn with replacement in proportion to W
+        (VIPER's resampling)."""
+        n = len(self.X)
+        if weighted and self.W.sum() > 0:
+            return np.sort(rng.choice(n, min(n, max_rows), replace=True, p=self.W / self.W.sum()))
+        rows = np.arange(n)
+        if n > max_rows:
+            rows = np.sort(rng.choice(n, max_rows, replace=False))
+        return rows
 
 
 class TeacherMix:
@@ -60,11 +81,16 @@ class TeacherMix:
         return self.formula.greedy(obs)
 
 
+def trajectories(env: Any, policy: Any, seeds: list[int], rng_seed: int) -> list[Trajectory]:
+    """The episodes of ``policy`` on the env seeds ``seeds``."""
+    return [rollout(env, policy, s, np.random.default_rng([rng_seed, s]),
+                    where=f"a distillation rollout (env seed {s})") for s in seeds]
+
+
 def collect(env: Any, policy: Any, seeds: list[int], rng_seed: int) -> np.ndarray:
     """The states visited by ``policy`` on the env seeds ``seeds`` (float64, stacked)."""
-    states = [rollout(env, policy, s, np.random.default_rng([rng_seed, s]),
-                      where=f"a distillation rollout (env seed {s})").obs for s in seeds]
-    return np.concatenate(states).astype(np.float64)
+    return np.concatenate([t.obs for t in trajectories(env, policy, seeds, rng_seed)]
+                          ).astype(np.float64)
 
 
 def run_dagger(teacher: Teacher, env: Any, make_policy: MakePolicy, names: list[str],
@@ -88,12 +114,12 @@ def run_dagger(teacher: Teacher, env: Any, make_policy: MakePolicy, names: list[
         seeds = [TRAIN_SEED_BASE + 1000 * r + i for i in range(cfg.episodes)]
         beta = cfg.beta ** r if r > 0 else 1.0
         driver = teacher if r == 0 else TeacherMix(make_policy(current), teacher, beta)
-        X = collect(env, driver, seeds, cfg.seed)
-        data.add(X, columns(X), r)
+        episodes = trajectories(env, driver, seeds, cfg.seed)
+        X = np.concatenate([t.obs for t in episodes]).astype(np.float64)
+        W = viper_weights(teacher, env, episodes, seeds) if cfg.weights == "viper" else None
+        data.add(X, columns(X), r, W)
         t1 = time.perf_counter()
-        rows = np.arange(len(data.X))
-        if len(rows) > cfg.max_rows:
-            rows = np.sort(rng.choice(len(rows), cfg.max_rows, replace=False))
+        rows = data.draw(cfg.max_rows, rng, cfg.weights == "viper")
         fronts, fitted = [], []
         for k in range(len(names)):
             reg = SymbolicRegressor(
@@ -109,7 +135,8 @@ def run_dagger(teacher: Teacher, env: Any, make_policy: MakePolicy, names: list[
             warm[k] = [e for e, _ in reg.pareto_]
         t2 = time.perf_counter()
         chosen, table = select_by_return(fronts, fitted, names, make_policy, env, select_seeds,
-                                         cfg.candidates, cfg.tolerance, cfg.max_nodes)
+                                         cfg.candidates, cfg.tolerance, cfg.max_nodes,
+                                         anchor=teacher if cfg.anchor else None)
         val = returns(env, make_policy(chosen), val_seeds)
         t3 = time.perf_counter()
         entry = {"round": r, "beta": beta if r > 0 else None, "rows": int(len(data.X)),

@@ -27,7 +27,8 @@ SUMMARY_KEY = "final_formula_eval_greedy"
 
 def distill_config(config: Any, discrete: bool) -> DistillConfig:
     """The `DistillConfig` of a run's final distillation: the run's GP function set and seed,
-    its final_distill_* settings (rounds, CMA-ES budget, GP population and generations),
+    its final_distill_* settings (rounds, CMA-ES budget, GP population and generations, VIPER
+    weights),
     logits (discrete) or the unclipped mean (Box) as targets (the targets that won on
     validation in results/distill, docs/choices.md)."""
     return DistillConfig(rounds=config.final_distill_rounds,
@@ -35,6 +36,7 @@ def distill_config(config: Any, discrete: bool) -> DistillConfig:
                          population=config.final_distill_population,
                          generations=config.final_distill_generations,
                          functions=tuple(config.sr_functions), seed=config.seed,
+                         weights=config.final_distill_weights,
                          target="logits" if discrete else "unclipped").validate()
 
 
@@ -77,7 +79,7 @@ def finish(agent: Any, run_dir: str | Path, log: Any = lambda s: None) -> dict[s
 
 
 FIELDS = ("final_distill", "final_distill_rounds", "final_distill_tune",
-          "final_distill_population", "final_distill_generations")
+          "final_distill_population", "final_distill_generations", "final_distill_weights")
 """Config fields that only the final distillation reads: a trained run whose config differs
 from a plan in these alone needs no retraining, only `finish`."""
 
@@ -88,8 +90,16 @@ def same_training(recorded: Any, planned: Any) -> bool:
 
 
 def finished(run_dir: str | Path, config: Any) -> bool:
-    """summary.json exists and, where the config asks for a final distillation, holds it."""
+    """summary.json exists and, where the config asks for a final distillation, holds one
+    made with the planned final_distill_* settings (else only `finish` is left to run)."""
+    from sreinforce.config import Config
+
     path = Path(run_dir) / "summary.json"
     if not path.exists():
         return False
-    return not config.get("final_distill", False) or SUMMARY_KEY in read_json(path)
+    if not config.get("final_distill", False):
+        return True
+    if SUMMARY_KEY not in read_json(path):
+        return False
+    recorded = Config.from_dict(read_json(Path(run_dir) / "config.json")["config"])
+    return all(getattr(recorded, f) == config.get(f) for f in FIELDS)

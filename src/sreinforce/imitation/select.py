@@ -1,10 +1,12 @@
 """Selection by control: score Pareto-front candidates by the return they earn, not their fit.
 
-One output at a time (the others fixed at the current choice, as DSP's anchoring), each of the
-front's largest ``candidates`` formulas drives ``len(seeds)`` greedy episodes; the chosen one is
-the smallest (nodes after folding) whose mean return is within ``tolerance`` x |best| of the
-best. Every candidate scored is a row of the equation table (PySR's hall of fame plus a return
-column): output, complexity, loss (1 - R2 on the training rows), return, formula.
+One output at a time (the others fixed at the current choice; or, with ``anchor``, driven by the
+teacher, as DSP's anchoring: Landajuela et al. 2021 fix the other action dimensions to the
+"anchor" policy while one dimension's formula is searched), each of the front's largest
+``candidates`` formulas drives ``len(seeds)`` greedy episodes; the chosen one is the smallest
+(nodes after folding) whose mean return is within ``tolerance`` x |best| of the best. Every
+candidate scored is a row of the equation table (PySR's hall of fame plus a return column):
+output, complexity, loss (1 - R2 on the training rows), return, formula.
 """
 
 from __future__ import annotations
@@ -62,10 +64,23 @@ def lockstep_returns(make: Callable[[], gym.Env], act_batch: Callable[[np.ndarra
     return total
 
 
+class Anchored:
+    """Greedy controller: action dimension ``k`` from the formula policy, the others from the
+    anchor (a Box `Teacher`)."""
+
+    def __init__(self, formula: SymbolicPolicy, anchor: Any, k: int) -> None:
+        self.formula, self.anchor, self.k = formula, anchor, k
+
+    def greedy(self, obs: np.ndarray) -> np.ndarray:
+        action = np.array(self.anchor.greedy(obs), dtype=np.float64)
+        action[self.k] = np.asarray(self.formula.greedy(obs), dtype=np.float64)[self.k]
+        return action
+
+
 def select_by_return(fronts: list[list[tuple[Expression, dict[str, Any]]]],
                      current: list[Expression], names: list[str], make_policy: MakePolicy,
                      env: gym.Env, seeds: Sequence[int], candidates: int = 16,
-                     tolerance: float = 0.02, max_nodes: int = 30
+                     tolerance: float = 0.02, max_nodes: int = 30, anchor: Any = None
                      ) -> tuple[list[Expression], list[dict[str, Any]]]:
     """(chosen formula per output, equation table rows); see the module docstring."""
     chosen = list(current)
@@ -77,8 +92,8 @@ def select_by_return(fronts: list[list[tuple[Expression, dict[str, Any]]]],
             continue
         rows = []
         for expr, score in pool:
-            trial = chosen[:k] + [expr] + chosen[k + 1:]
-            r = returns(env, make_policy(trial), seeds)
+            trial = make_policy(chosen[:k] + [expr] + chosen[k + 1:])
+            r = returns(env, trial if anchor is None else Anchored(trial, anchor, k), seeds)
             rows.append({"output": names[k], "complexity": expr.complexity,
                          "loss": float(1.0 - score["r2"]), "return": float(r.mean()),
                          "formula": str(expr), "chosen": False, "_expr": expr})

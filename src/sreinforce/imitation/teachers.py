@@ -46,6 +46,14 @@ class Teacher:
     _unclipped: Callable[[np.ndarray], np.ndarray] | None = None
     """Box teachers: the action before the teacher's own clipping or squashing (see targets)."""
     info: dict[str, Any] = field(default_factory=dict)
+    _q: Callable[[np.ndarray], np.ndarray] | None = None
+    """Discrete teachers with Q-values (SB3 DQN): (n, K) Q(s, a) for raw observations."""
+    _value: Callable[[np.ndarray], np.ndarray] | None = None
+    """Teachers with a state-value critic: (n,) V(s) for raw observations (`viper`)."""
+    gamma: float = 0.99
+    """The discount the critic was trained with."""
+    reward_scale: float = 1.0
+    """Factor from env rewards to the critic's scale (reward normalisation)."""
 
     def __post_init__(self) -> None:
         env = self.make()
@@ -146,11 +154,14 @@ def teacher_from_agent(agent: Any, name: str | None = None) -> Teacher:
         z = np.exp(out - out.max(axis=1, keepdims=True))
         return z / z.sum(axis=1, keepdims=True)
 
+    value = agent.critic() if hasattr(agent, "critic") else None
+    scale = agent.reward_scale() if hasattr(agent, "reward_scale") else 1.0
     return Teacher(name or f"{agent.config.algo} agent", agent.config.env, agent.make_env,
                    targets, agent.action_outputs if discrete else None,
                    None if discrete else agent.action_outputs,
                    info={"kind": "run", "algo": agent.config.algo,
-                         "episodes": int(agent.episode)})
+                         "episodes": int(agent.episode)},
+                   _value=value, gamma=float(agent.config.gamma), reward_scale=float(scale))
 
 
 def _sb3_teacher(spec: str, env_id: str | None, vec_normalize: str | None) -> Teacher:
@@ -224,11 +235,25 @@ def _sb3_teacher(spec: str, env_id: str | None, vec_normalize: str | None) -> Te
                 return (space.low + space.high) / 2 + (space.high - space.low) / 2 * m
             return policy.get_distribution(obs_t).distribution.mean.numpy()
 
+    def q_values(x: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            return policy.q_net(policy.obs_to_tensor(prepare(x))[0]).numpy()
+
+    def state_values(x: np.ndarray) -> np.ndarray:
+        with torch.no_grad():
+            return policy.predict_values(policy.obs_to_tensor(prepare(x))[0]).numpy()[:, 0]
+
+    scale = 1.0
+    if norm is not None and norm.norm_reward:
+        scale = 1.0 / float(np.sqrt(norm.ret_rms.var + norm.epsilon))
     return Teacher(spec, env_id, lambda: make_env(env_id), targets,
                    logits if discrete else None,
                    None if discrete or cls_name == "TD3" else unclipped,
                    info={"kind": "sb3", "class": cls_name, "file": str(zip_path),
-                         "vec_normalize": str(stats_path) if norm is not None else None})
+                         "vec_normalize": str(stats_path) if norm is not None else None},
+                   _q=q_values if cls_name == "DQN" else None,
+                   _value=state_values if cls_name in ("PPO", "A2C") else None,
+                   gamma=float(model.gamma), reward_scale=scale)
 
 
 def _callable_teacher(spec: str, env_id: str | None) -> Teacher:
