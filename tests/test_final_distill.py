@@ -83,3 +83,22 @@ def test_final_distill_with_a_function_operon_lacks_is_refused(tmp_path, capsys)
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "operon" in err[0] and "neg" in err[0]
     assert not (tmp_path / "x").exists()
+
+
+def test_final_distill_settings_reach_the_distiller():
+    from sreinforce.config import from_preset
+    from sreinforce.imitation.final import distill_config
+
+    c = from_preset("ppo-lunarlander", algo="s-ppo", final_distill_rounds=7,
+                    final_distill_weights="viper", final_distill_anchor=True)
+    box, discrete = distill_config(c, discrete=False), distill_config(c, discrete=True)
+    assert (box.rounds, box.weights, box.anchor, box.target) == (7, "viper", True, "unclipped")
+    assert (discrete.anchor, discrete.target) == (False, "logits")  # anchoring needs Box
+
+
+def test_bad_final_distill_weights_get_one_line(tmp_path, capsys):
+    assert main(["train", "--preset", "ppo-cartpole", "--algo", "ppo", "--final-distill",
+                 "--final-distill-weights", "q", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "final_distill_weights must be none or viper" in err[0]
+    assert not (tmp_path / "x").exists()

@@ -137,6 +137,9 @@ class Config:
                                        "proportion to max_a Q - min_a Q from the run's critic "
                                        "(discrete actions, PPO runs or --baseline value); "
                                        "'none': uniformly", default="none")
+    final_distill_anchor: bool = _help("the final distillation scores each action dimension's "
+                                       "candidates with the network driving the others (DSP's "
+                                       "anchoring; Box actions)", default=False)
     # --- PPO and S-PPO only (algo ppo / s-ppo; SB3's names and defaults; docs/ppo.md) ---
     # For S-PPO, sr_start, sr_every, is_start and is_stop count updates, not episodes.
     total_steps: int = _help("PPO: env steps over all envs, rounded up to whole rollouts of "

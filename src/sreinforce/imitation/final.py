@@ -28,7 +28,7 @@ SUMMARY_KEY = "final_formula_eval_greedy"
 def distill_config(config: Any, discrete: bool) -> DistillConfig:
     """The `DistillConfig` of a run's final distillation: the run's GP function set and seed,
     its final_distill_* settings (rounds, CMA-ES budget, GP population and generations, VIPER
-    weights),
+    weights, anchoring: ignored for discrete actions),
     logits (discrete) or the unclipped mean (Box) as targets (the targets that won on
     validation in results/distill, docs/choices.md)."""
     return DistillConfig(rounds=config.final_distill_rounds,
@@ -37,6 +37,7 @@ def distill_config(config: Any, discrete: bool) -> DistillConfig:
                          generations=config.final_distill_generations,
                          functions=tuple(config.sr_functions), seed=config.seed,
                          weights=config.final_distill_weights,
+                         anchor=config.final_distill_anchor and not discrete,
                          target="logits" if discrete else "unclipped").validate()
 
 
@@ -79,7 +80,8 @@ def finish(agent: Any, run_dir: str | Path, log: Any = lambda s: None) -> dict[s
 
 
 FIELDS = ("final_distill", "final_distill_rounds", "final_distill_tune",
-          "final_distill_population", "final_distill_generations", "final_distill_weights")
+          "final_distill_population", "final_distill_generations", "final_distill_weights",
+          "final_distill_anchor")
 """Config fields that only the final distillation reads: a trained run whose config differs
 from a plan in these alone needs no retraining, only `finish`."""
 
