@@ -92,8 +92,8 @@ def test_final_distill_settings_reach_the_distiller():
     c = from_preset("ppo-lunarlander", algo="s-ppo", final_distill_rounds=7,
                     final_distill_weights="viper", final_distill_anchor=True)
     box, discrete = distill_config(c, discrete=False), distill_config(c, discrete=True)
-    assert (box.rounds, box.weights, box.anchor, box.target) == (7, "viper", True, "unclipped")
-    assert (discrete.anchor, discrete.target) == (False, "logits")  # anchoring needs Box
+    assert (box.rounds, box.weights, box.anchor, box.target) == (7, "none", True, "unclipped")
+    assert (discrete.weights, discrete.anchor, discrete.target) == ("viper", False, "logits")
 
 
 def test_bad_final_distill_weights_get_one_line(tmp_path, capsys):
@@ -102,3 +102,8 @@ def test_bad_final_distill_weights_get_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "final_distill_weights must be none or viper" in err[0]
     assert not (tmp_path / "x").exists()
+    # VIPER needs a critic: refused before training, not after it
+    assert main(["train", "--preset", "cartpole", "--algo", "reinforce", "--final-distill",
+                 "--final-distill-weights", "viper", "--out", str(tmp_path / "y")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "needs a critic" in err[0] and not (tmp_path / "y").exists()

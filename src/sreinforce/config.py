@@ -244,6 +244,10 @@ class Config:
         self._check_ppo()
         if self.algo in ("s-reinforce", "s-ppo"):
             self._check_sr()
+        if (self.final_distill and self.final_distill_weights == "viper"
+                and self.algo not in ("ppo", "s-ppo") and self.baseline != "value"):
+            raise UserError("--final-distill-weights viper needs a critic: use --algo ppo / "
+                            "s-ppo or --baseline value, or --final-distill-weights none")
         if self.final_distill:
             from sreinforce.symbolic import _operon
 
@@ -412,7 +416,10 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 # PPO presets: rl-baselines3-zoo's hyperparams/ppo.yml rows (commit 00128b5, read with the
 # search tool), SB3's PPO defaults for every key a row leaves out, plus S-PPO's distillation
-# schedule (ours, counted in updates; docs/ppo.md).
+# schedule (ours, counted in updates; docs/ppo.md) and the --final-distill settings that won
+# on the grid's runs (results/ppo/README.md): VIPER weights for the discrete presets (Acrobot
+# seeds 0 / 2: -76.2 / -78.1 against -90.6 / -89.7), anchoring for LunarLanderContinuous, 10
+# DAgger rounds for Pendulum (seeds 0 / 2: -151.6 / -221.3 against -170.2 / -350.2).
 _PPO = dict(algo="ppo", hidden=(64, 64), activation="tanh", lr=3e-4, checkpoint_every=10,
             sr_population=1000, sr_generations=20, sr_warm_population=500,
             sr_warm_generations=5, sr_tournament=20, sr_max_length=25, sr_parsimony=0.001)
@@ -421,22 +428,25 @@ PRESETS.update({
                          batch_size=256, gae_lambda=0.8, gamma=0.98, n_epochs=20, ent_coef=0.0,
                          lr=1e-3, anneal_lr=True, clip_range=0.2, anneal_clip=True,
                          sr_start=100, sr_every=10, is_start=150, is_stop=350,
-                         sr_functions=("add", "sub", "mul", "div")),
+                         sr_functions=("add", "sub", "mul", "div"),
+                         final_distill_weights="viper"),
     "ppo-acrobot": dict(_PPO, env="Acrobot-v1", total_steps=1_000_000, n_envs=16, n_steps=256,
                         gae_lambda=0.94, gamma=0.99, n_epochs=4, ent_coef=0.0,
                         normalize_obs=True, normalize_reward=True, sr_start=60, sr_every=10,
                         is_start=80, is_stop=200, sr_functions=("add", "sub", "mul", "div",
-                                                                "cos")),
+                                                                "cos"),
+                        final_distill_weights="viper"),
     "ppo-lunarlander": dict(_PPO, env="LunarLanderContinuous-v3", total_steps=1_000_000,
                             n_envs=16, n_steps=1024, batch_size=64, gae_lambda=0.98,
                             gamma=0.999, n_epochs=4, ent_coef=0.01, sr_start=20, sr_every=5,
                             is_start=30, is_stop=55,
-                            sr_functions=("add", "sub", "mul", "div", "min", "max")),
+                            sr_functions=("add", "sub", "mul", "div", "min", "max"),
+                            final_distill_anchor=True),
     "ppo-pendulum": dict(_PPO, env="Pendulum-v1", total_steps=100_000, n_envs=4, n_steps=1024,
                          gae_lambda=0.95, gamma=0.9, n_epochs=10, ent_coef=0.0, lr=1e-3,
                          clip_range=0.2, use_sde=True, sde_sample_freq=4, checkpoint_every=5,
                          sr_start=8, sr_every=2, is_start=10, is_stop=20,
-                         sr_functions=("add", "sub", "mul", "div")),
+                         sr_functions=("add", "sub", "mul", "div"), final_distill_rounds=10),
     "ppo-mountaincar": dict(_PPO, env="MountainCarContinuous-v0", total_steps=20_000,
                             normalize_obs=True, normalize_reward=True, n_envs=1, n_steps=8,
                             batch_size=256, gamma=0.9999, lr=7.77e-5, ent_coef=0.00429,

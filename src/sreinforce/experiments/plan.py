@@ -130,9 +130,16 @@ def check_finished(jobs: list[Job]) -> None:
     for job in jobs:
         if not job.finished():
             continue
-        # through Config: a field added since the run was made reads as its default
+        # through Config: a field added since the run was made reads as its default; the
+        # final_distill_* fields are left out (finished() already holds them to the plan
+        # where the plan distils; where it does not, they do not matter)
+        from sreinforce.imitation.final import FIELDS
+
         recorded = Config.from_dict(read_json(Path(job.out) / "config.json")["config"]).to_dict()
         planned = json.loads(json.dumps(job.config))
+        for f in FIELDS:
+            recorded.pop(f, None)
+            planned.pop(f, None)
         if recorded != planned:
             diff = sorted(k for k in set(recorded) | set(planned)
                           if recorded.get(k) != planned.get(k))

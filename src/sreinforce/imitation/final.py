@@ -28,7 +28,7 @@ SUMMARY_KEY = "final_formula_eval_greedy"
 def distill_config(config: Any, discrete: bool) -> DistillConfig:
     """The `DistillConfig` of a run's final distillation: the run's GP function set and seed,
     its final_distill_* settings (rounds, CMA-ES budget, GP population and generations, VIPER
-    weights, anchoring: ignored for discrete actions),
+    weights for discrete actions, anchoring for Box actions; each ignored for the other),
     logits (discrete) or the unclipped mean (Box) as targets (the targets that won on
     validation in results/distill, docs/choices.md)."""
     return DistillConfig(rounds=config.final_distill_rounds,
@@ -36,7 +36,7 @@ def distill_config(config: Any, discrete: bool) -> DistillConfig:
                          population=config.final_distill_population,
                          generations=config.final_distill_generations,
                          functions=tuple(config.sr_functions), seed=config.seed,
-                         weights=config.final_distill_weights,
+                         weights=config.final_distill_weights if discrete else "none",
                          anchor=config.final_distill_anchor and not discrete,
                          target="logits" if discrete else "unclipped").validate()
 
