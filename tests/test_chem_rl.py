@@ -15,6 +15,7 @@ from sreinforce.chem.train import (
     replay_batch,
 )
 from sreinforce.chem.vocab import INDEX, N_TOKENS
+from sreinforce.errors import UserError
 from sreinforce.symbolic.expression import Const, Expression, Var
 
 TINY = GeneratorConfig(hidden=16, stack_width=4, stack_depth=8, embedding=8, max_length=8)
@@ -227,3 +228,24 @@ def test_scaffold_bucket_pays_the_in_range_reward_while_the_bucket_is_not_full()
     assert both(["Cc1ccccc1", "c1ccccc1C", "Oc1ccccc1"]).tolist() == [11, 1, 11]
     with pytest.raises(Exception, match="scaffold_bucket must be >= 0"):
         ReleaseConfig(scaffold_bucket=-1).validate()
+
+
+def test_final_fits_keep_the_candidate_whose_molecules_are_most_often_valid():
+    from sreinforce.chem import weights
+    from sreinforce.chem.final import final_fits
+
+    model, _ = weights.generator(None)
+    config = ReleaseConfig(algo="s-release", sr_population=20, final_fits=3,
+                           final_fit_generations=2, formula_n=20, sr_molecules=2)
+    policy, smiles, record = final_fits(model, config)
+    v = record["candidates_validity"]
+    assert len(v) == 3 and record["kept"] == int(np.argmax(v)) and all(0 <= x <= 1 for x in v)
+    assert len(policy.formulas) == 45 and len(smiles) == 20
+    assert record["molecules"] == 2 and record["rows"] > 2
+    again = final_fits(model, config)[2]  # same seed, same candidates
+    assert again["candidates_validity"] == v
+
+
+def test_final_fits_must_be_non_negative():
+    with pytest.raises(UserError, match="final_fits must be >= 0"):
+        ReleaseConfig(algo="s-release", final_fits=-1).validate()

@@ -188,6 +188,12 @@ def add_commands(sub) -> None:
                    help="fit and IS period in iterations (s-release; default 5)")
     p.add_argument("--is-start", type=int, default=None,
                    help="first iteration with an IS step (s-release; default 11 of 50, scaled)")
+    p.add_argument("--final-fits", type=int, default=None,
+                   help="after fine-tuning, fit the token formulas K times on the fine-tuned "
+                        "generator and keep the set whose molecules are most often valid "
+                        "(final_formulas.json; default 0 = off)")
+    p.add_argument("--final-fit-generations", type=int, default=None,
+                   help="GP generations of each final fit (default 200)")
     p.add_argument("--seed", type=int, default=0, help="seed of every RNG of the run")
     p.set_defaults(func=_guarded(cmd_train))
 

@@ -109,6 +109,12 @@ class ReleaseConfig:
     sr_molecules: int = 10
     """Molecules of each fit: those of the iteration's last ``ceil(sr_molecules /
     n_policy_replay)`` policy steps, the newest first (10 = the last step only)."""
+    final_fits: int = 0
+    """After fine-tuning, fit the 45 formulas this many times on molecules of the fine-tuned
+    generator and keep the set whose molecules alone are most often valid (`chem.final`;
+    not in the paper; 0 = off)."""
+    final_fit_generations: int = 200
+    """GP generations of each final fit (docs/chem.md: 200 lifted validity where 50 did not)."""
     seed: int = 0
     extra: dict = field(default_factory=dict)
     """Free-form notes stored with the config."""
@@ -129,12 +135,13 @@ class ReleaseConfig:
             raise UserError(f"algo must be release or s-release, got '{self.algo}'")
         if self.predictor not in ("crippen", "experimental"):
             raise UserError(f"predictor must be crippen or experimental, got '{self.predictor}'")
-        for name in ("repeat_limit", "scaffold_bucket"):
+        for name in ("repeat_limit", "scaffold_bucket", "final_fits"):
             if getattr(self, name) < 0:
                 raise UserError(f"{name} must be >= 0 (0 = off), got {getattr(self, name)}")
         for name in ("n_iterations", "n_policy", "n_policy_replay", "n_to_generate", "eval_n",
                      "formula_n", "fcd_n",
-                     "max_tries", "sr_every", "sr_start", "sr_molecules"):
+                     "max_tries", "sr_every", "sr_start", "sr_molecules",
+                     "final_fit_generations"):
             if getattr(self, name) < 1:
                 raise UserError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.state not in DESIGNS:

@@ -139,6 +139,15 @@ def write_report(out: Path, summary: dict[str, Any], rows: list[dict], before: l
                   f"{s['in_range_rdkit']:.1%}, mean reward {s['mean_reward']:.2f}. Examples:",
                   ""]
         lines += [f"- `{m}`" for m in summary["formula_only_molecules"][:5]]
+    if "final_formula_only" in summary:
+        s, f = summary["final_formula_only"], summary["final_fits"]
+        lines += ["", f"Final formulas ({f['fits']} refits of {f['generations']} generations on "
+                  f"the fine-tuned generator, kept by validity: "
+                  f"{', '.join(f'{v:.1%}' for v in f['candidates_validity'])}; "
+                  f"final_formulas.json) alone ({s['n']} molecules): validity "
+                  f"{s['validity']:.1%}, unique {s['uniqueness']:.1%}, in range (RDKit) "
+                  f"{s['in_range_rdkit']:.1%}. Examples:", ""]
+        lines += [f"- `{m}`" for m in summary["final_formula_only_molecules"][:5]]
     (out / "report.md").write_text("\n".join(lines) + "\n")
 
 

@@ -117,6 +117,22 @@ def run(config: ReleaseConfig, out: Path, generator: str | None = None,
                                            for k in range(3)}
         summary["fits"] = [{k: v for k, v in f.items() if k not in ("formulas", "bounds")}
                            for f in result["fits"]]
+    if config.final_fits > 0:
+        from sreinforce.chem.final import final_fits
+        from sreinforce.chem.vocab import TOKENS
+
+        final, final_smiles, record = final_fits(model, config, log)
+        write_json(out / "final_formulas.json", {
+            "tokens": list(TOKENS), "state": config.state, **record,
+            "final": [e.to_json() for e in final.formulas],
+            "final_bounds": None if final.bounds is None else final.bounds.tolist()})
+        fin_metrics, fin_rows = metrics(final_smiles, full=False)
+        summary["final_formula_only"] = fin_metrics
+        summary["final_fits"] = record
+        summary["final_formula_only_molecules"] = [r["smiles"] for r in fin_rows
+                                                   if r["valid"]][:20]
+        log(f"final formulas alone: valid {fin_metrics['validity']:.1%} "
+            f"(fit {record['kept'] + 1} of {record['fits']})")
     from sreinforce.chem.generator import save as save_generator
 
     save_generator(model, out / "generator_finetuned.pt", {"finetuned_from": generator

@@ -1,0 +1,87 @@
+"""S-ReLeaSE's final formulas: refits on the fine-tuned generator, selected by validity.
+
+The online fits (every ``sr_every`` iterations, 50 GP generations) drive the IS steps; how well
+their last set generates molecules alone varies a lot between seeds (docs/chem.md: one GP run
+per token, 6-67% valid). With ``final_fits`` K > 0, after fine-tuning: ``sr_molecules`` valid
+molecules are sampled from the fine-tuned generator (torch seed ``[seed, 17]``), their states
+labelled with log pi_theta, and the 45 token formulas fitted K times (SR seeds differ, the
+online settings with ``final_fit_generations`` GP generations). Each candidate set samples
+``FINAL_VAL_N`` molecules alone (rng ``[seed, 18]``) and the set with the most valid ones is
+kept: selection by what the formulas generate, as `imitation` selects control formulas by
+return. The kept set is written to ``final_formulas.json``; its own formula-only sample
+(``formula_n`` molecules, rng ``[seed, 19]``, disjoint from the selection's) is
+``final_formula_only`` in summary.json, beside the online set's ``formula_only``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import torch
+
+from sreinforce.chem.config import ReleaseConfig
+from sreinforce.chem.generator import StackGRU
+from sreinforce.chem.molecules import is_valid
+from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy
+from sreinforce.chem.train import finished_smiles, nn_sample, sr_data
+from sreinforce.distill import fit_one, sr_seed
+from sreinforce.symbolic.expression import Expression
+
+FINAL_VAL_N = 300
+"""Molecules each candidate formula set samples for the selection."""
+_SEED_OFFSET = 1000
+"""Fit index of candidate c in `sr_seed` (online fits use their iteration, < 1000)."""
+
+
+def _validity(policy: SymbolicTokenPolicy, n: int, max_length: int,
+              rng: np.random.Generator) -> tuple[float, list[str]]:
+    seqs, _ = policy.sample(n, max_length, rng)
+    smiles = [finished_smiles(s) for s in seqs]
+    return sum(map(is_valid, smiles)) / len(smiles), smiles
+
+
+def final_fits(model: StackGRU, config: ReleaseConfig,
+               log: Callable[[str], None] = lambda s: None
+               ) -> tuple[SymbolicTokenPolicy, list[str], dict[str, Any]]:
+    """(the kept formula policy, its ``formula_n`` formula-only SMILES, the record)."""
+    t0 = time.perf_counter()
+    cfg = dataclasses.replace(config, sr_generations=config.final_fit_generations)
+    gen = torch.Generator().manual_seed(int(np.random.SeedSequence([config.seed, 17])
+                                            .generate_state(1)[0]))
+    valid: list[np.ndarray] = []
+    draws = 0
+    while len(valid) < config.sr_molecules and draws < 100:
+        seqs, _ = nn_sample(model, 50, gen)
+        valid += [s for s in seqs if is_valid(finished_smiles(s))]
+        draws += 1
+    n = min(len(valid), config.sr_molecules)
+    if n == 0:
+        raise RuntimeError("the fine-tuned generator sampled no valid molecule in 5,000 tries")
+    X, Y, info = sr_data(model, valid[:n], np.ones(n), cfg)
+    bounds = np.stack([Y.min(0), Y.max(0)]) if config.sr_bounds else None
+    max_length = model.config.max_length
+    candidates = []
+    for c in range(config.final_fits):
+        fits = [fit_one({"params": cfg.sr_params(), "seed": sr_seed(config.seed,
+                                                                    _SEED_OFFSET + c, k),
+                         "X": X, "y": Y[:, k], "warm": None}) for k in range(Y.shape[1])]
+        policy = SymbolicTokenPolicy([Expression.from_json(f["expression"]) for f in fits],
+                                     config.state, bounds)
+        v, _ = _validity(policy, FINAL_VAL_N, max_length, np.random.default_rng([config.seed,
+                                                                                18, c]))
+        candidates.append((v, policy))
+        log(f"final fit {c + 1} of {config.final_fits}: {v:.1%} of {FINAL_VAL_N} formula-only "
+            "molecules valid")
+    best = max(range(len(candidates)), key=lambda i: candidates[i][0])
+    policy = candidates[best][1]
+    _, smiles = _validity(policy, config.formula_n, max_length,
+                          np.random.default_rng([config.seed, 19]))
+    record = {"fits": config.final_fits, "generations": config.final_fit_generations,
+              "molecules": n, "rows": info["rows"],
+              "candidates_validity": [v for v, _ in candidates], "kept": best,
+              "seconds": time.perf_counter() - t0}
+    return policy, smiles, record
