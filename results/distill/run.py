@@ -173,14 +173,18 @@ def run(env_id: str, variant: str = "") -> None:
 # --final-distill formula had the best validation return (seeds 50000..50029) among its 10 runs;
 # each beat the SB3-teacher variant on validation (Acrobot -74.8 vs -76.1, LunarLanderContinuous
 # 264.6 vs 262.6 after tuning, Pendulum -192.5 vs -451.5, MountainCar 94.9 vs 94.4).
-CHOSEN = {"Pendulum-v1": "teacher=teachers/Pendulum-v1-ppo-seed0,reuse=final",
-          "Acrobot-v1": "teacher=teachers/Acrobot-v1-ppo-seed4,reuse=final",
+# Third round (the from-scratch grid of results/ppo with the presets' final-distill settings:
+# VIPER weights for Acrobot, anchoring for LunarLanderContinuous, 10 rounds for Pendulum): per
+# env the grid run whose final formula has the best validation return (after tuning where the
+# tuned constants were kept), among its 10 runs.
+CHOSEN = {"Pendulum-v1": "teacher=teachers/Pendulum-v1-s-ppo-seed0,reuse=final",
+          "Acrobot-v1": "teacher=teachers/Acrobot-v1-ppo-seed1,reuse=final",
           "CartPole-v1": "target=logits",
           "LunarLander-v3": "rounds=3,candidates=8,tune_evaluations=0",  # the only run (time)
           "LunarLanderContinuous-v3":
-              "teacher=teachers/LunarLanderContinuous-v3-ppo-seed0,reuse=final",
+              "teacher=teachers/LunarLanderContinuous-v3-ppo-seed4,reuse=final",
           "MountainCarContinuous-v0":
-              "teacher=teachers/MountainCarContinuous-v0-s-ppo-seed0,reuse=final"}
+              "teacher=teachers/MountainCarContinuous-v0-s-ppo-seed1,reuse=final"}
 
 
 def _stem(env_id: str, variant: str) -> str:
