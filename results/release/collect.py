@@ -46,6 +46,9 @@ def runs() -> list[dict]:
         if "formula_only" in s:
             run["formula_only"] = s["formula_only"]
             run["fits"] = s["fits"]
+        if "final_formula_only" in s:  # results/release/final_fits.py (--final-fits 3)
+            run["final_formula_only"] = s["final_formula_only"]
+            run["final_fits"] = s["final_fits"]
         out.append(run)
     return out
 
@@ -99,6 +102,11 @@ def tables(data: dict) -> list[str]:
                                   and r["algo"] == a and "formula_only" in r], "validity")
                         if a == "s-release" else "-" for f, a in present]
     lines.append("| formulas alone: validity | " + " | ".join(row) + " |")
+    row = ["-", "-"] + [mean_std([r["final_formula_only"]["validity"] for r in rs
+                                  if r["flags"] == f and r["algo"] == a
+                                  and "final_formula_only" in r], "validity")
+                        if a == "s-release" else "-" for f, a in present]
+    lines.append("| final formulas alone (--final-fits 3): validity | " + " | ".join(row) + " |")
     lines += ["", "Paired per seed, S-ReLeaSE minus ReLeaSE (after fine-tuning):", "",
               "| flags | seed | in range (RDKit) | validity | unique@10k | IntDiv | FCD |",
               "|---|---|---|---|---|---|---|"]
