@@ -416,10 +416,11 @@ PRESETS: dict[str, dict[str, Any]] = {
 
 # PPO presets: rl-baselines3-zoo's hyperparams/ppo.yml rows (commit 00128b5, read with the
 # search tool), SB3's PPO defaults for every key a row leaves out, plus S-PPO's distillation
-# schedule (ours, counted in updates; docs/ppo.md) and the --final-distill settings that won
-# on the grid's runs (results/ppo/README.md): VIPER weights for the discrete presets (Acrobot
-# seeds 0 / 2: -76.2 / -78.1 against -90.6 / -89.7), anchoring for LunarLanderContinuous, 10
-# DAgger rounds for Pendulum (seeds 0 / 2: -151.6 / -221.3 against -170.2 / -350.2).
+# schedule (ours, counted in updates; docs/ppo.md) and --final-distill settings measured on the
+# grid's runs (results/ppo/README.md, S-PPO's final formulas, 5 seeds): anchoring for
+# LunarLanderContinuous (251.0 -> 256.9; PPO's 265.3 -> 269.2), 10 DAgger rounds for Pendulum
+# (-233.5 -> -204.0), VIPER weights for the discrete presets (Acrobot -83.5 -> -81.4, CartPole's
+# worst seed 480.9 -> 498.6; mixed on PPO's runs: Acrobot -79.4 -> -84.5).
 _PPO = dict(algo="ppo", hidden=(64, 64), activation="tanh", lr=3e-4, checkpoint_every=10,
             sr_population=1000, sr_generations=20, sr_warm_population=500,
             sr_warm_generations=5, sr_tournament=20, sr_max_length=25, sr_parsimony=0.001)
