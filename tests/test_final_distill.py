@@ -90,9 +90,11 @@ def test_final_distill_settings_reach_the_distiller():
     from sreinforce.imitation.final import distill_config
 
     c = from_preset("ppo-lunarlander", algo="s-ppo", final_distill_rounds=7,
-                    final_distill_weights="viper", final_distill_anchor=True)
+                    final_distill_weights="viper", final_distill_anchor=True,
+                    final_distill_beta=0.5)
     box, discrete = distill_config(c, discrete=False), distill_config(c, discrete=True)
     assert (box.rounds, box.weights, box.anchor, box.target) == (7, "none", True, "unclipped")
+    assert box.beta == discrete.beta == 0.5
     assert (discrete.weights, discrete.anchor, discrete.target) == ("viper", False, "logits")
 
 

@@ -137,6 +137,9 @@ class Config:
                                        "proportion to max_a Q - min_a Q from the run's critic "
                                        "(discrete actions, PPO runs or --baseline value); "
                                        "'none': uniformly", default="none")
+    final_distill_beta: float = _help("DAgger round r of the final distillation lets the "
+                                      "network act with probability beta**r per step "
+                                      "(0: formula-only rollouts)", default=0.0)
     final_distill_anchor: bool = _help("the final distillation scores each action dimension's "
                                        "candidates with the network driving the others (DSP's "
                                        "anchoring; Box actions)", default=False)
@@ -235,6 +238,7 @@ class Config:
             (self.final_distill_tune >= 0, "final_distill_tune must be >= 0 (0 = no tuning)"),
             (self.final_distill_population >= 2, "final_distill_population must be >= 2"),
             (self.final_distill_generations >= 1, "final_distill_generations must be >= 1"),
+            (0.0 <= self.final_distill_beta <= 1.0, "final_distill_beta must be in [0, 1]"),
             (self.final_distill_weights in ("none", "viper"),
              f"final_distill_weights must be none or viper, got '{self.final_distill_weights}'"),
         ]
