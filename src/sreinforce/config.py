@@ -423,7 +423,9 @@ PRESETS: dict[str, dict[str, Any]] = {
 # schedule (ours, counted in updates; docs/ppo.md) and --final-distill settings measured on the
 # grid's runs (results/ppo/README.md, S-PPO's final formulas, 5 seeds): anchoring for
 # LunarLanderContinuous (251.0 -> 256.9; PPO's 265.3 -> 269.2), 10 DAgger rounds for Pendulum
-# (-233.5 -> -204.0), VIPER weights for the discrete presets (Acrobot -83.5 -> -81.4, CartPole's
+# (-233.5 -> -204.0) with the network acting with probability 0.5**r in round r (chosen on the
+X
+# weights for the discrete presets (Acrobot -83.5 -> -81.4, CartPole's
 # worst seed 480.9 -> 498.6; mixed on PPO's runs: Acrobot -79.4 -> -84.5).
 _PPO = dict(algo="ppo", hidden=(64, 64), activation="tanh", lr=3e-4, checkpoint_every=10,
             sr_population=1000, sr_generations=20, sr_warm_population=500,
@@ -451,7 +453,8 @@ PRESETS.update({
                          gae_lambda=0.95, gamma=0.9, n_epochs=10, ent_coef=0.0, lr=1e-3,
                          clip_range=0.2, use_sde=True, sde_sample_freq=4, checkpoint_every=5,
                          sr_start=8, sr_every=2, is_start=10, is_stop=20,
-                         sr_functions=("add", "sub", "mul", "div"), final_distill_rounds=10),
+                         sr_functions=("add", "sub", "mul", "div"), final_distill_rounds=10,
+                         final_distill_beta=0.5),
     "ppo-mountaincar": dict(_PPO, env="MountainCarContinuous-v0", total_steps=20_000,
                             normalize_obs=True, normalize_reward=True, n_envs=1, n_steps=8,
                             batch_size=256, gamma=0.9999, lr=7.77e-5, ent_coef=0.00429,
