@@ -424,7 +424,7 @@ PRESETS: dict[str, dict[str, Any]] = {
 # grid's runs (results/ppo/README.md, S-PPO's final formulas, 5 seeds): anchoring for
 # LunarLanderContinuous (251.0 -> 256.9; PPO's 265.3 -> 269.2), 10 DAgger rounds for Pendulum
 # (-233.5 -> -204.0) with the network acting with probability 0.5**r in round r (chosen on the
-X
+# tuned formulas' validation returns, seeds 50000+i: S-PPO -198.2 against -219.1, 5 seeds), VIPER
 # weights for the discrete presets (Acrobot -83.5 -> -81.4, CartPole's
 # worst seed 480.9 -> 498.6; mixed on PPO's runs: Acrobot -79.4 -> -84.5).
 _PPO = dict(algo="ppo", hidden=(64, 64), activation="tanh", lr=3e-4, checkpoint_every=10,
