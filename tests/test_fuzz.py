@@ -33,14 +33,14 @@ from sreinforce.cli import build_parser, main
 install_sentinel()
 
 
-@settings(max_examples=400, deadline=None)
+@settings(max_examples=400, deadline=None, derandomize=True, database=None)
 @given(formula_texts)
 def test_formula_strings_parse_or_fail_cleanly_and_never_execute(text):
     assert check_formula(text) is None
     assert SENTINEL_CALLS == []
 
 
-@settings(max_examples=80, deadline=None)
+@settings(max_examples=80, deadline=None, derandomize=True, database=None)
 @given(policy_docs())
 def test_policy_documents_never_run_code(doc):
     assert check_policy_doc(doc) is None

@@ -48,17 +48,35 @@ class Primitive:
         return _IMPLS[self.name]
 
 
+def _guard(sp: Any, x: Any) -> Any:
+    """|x| > PROTECT_EPS, built unevaluated."""
+    return sp.StrictGreaterThan(sp.Abs(x, evaluate=False), sp.Float(PROTECT_EPS),
+                                evaluate=False)
+
+
+def _cases(sp: Any, value: Any, x: Any, otherwise: Any) -> Any:
+    """Piecewise((value, |x| > eps), (otherwise, True)) assembled from its parts without
+    sympy's constructor: for a condition over nested Piecewise (protected operators inside
+    protected operators) the constructor rewrites it to sets (as_set -> periodicity ->
+    simplify), which can run for minutes. The printers and lambdify read the parts only."""
+    from sympy.core.basic import Basic
+    from sympy.functions.elementary.piecewise import ExprCondPair
+
+    return Basic.__new__(sp.Piecewise, Basic.__new__(ExprCondPair, value, _guard(sp, x)),
+                         Basic.__new__(ExprCondPair, sp.sympify(otherwise), sp.true))
+
+
 def _sym_div(sp: Any, a: Any, b: Any) -> Any:
-    return sp.Piecewise((a / b, sp.Abs(b) > PROTECT_EPS), (sp.Integer(1), True), evaluate=False)
+    return _cases(sp, sp.Mul(a, sp.Pow(b, -1, evaluate=False), evaluate=False), b,
+                  sp.Integer(1))
 
 
 def _sym_inv(sp: Any, x: Any) -> Any:
-    return sp.Piecewise((1 / x, sp.Abs(x) > PROTECT_EPS), (sp.Integer(0), True), evaluate=False)
+    return _cases(sp, sp.Pow(x, -1, evaluate=False), x, sp.Integer(0))
 
 
 def _sym_log(sp: Any, x: Any) -> Any:
-    return sp.Piecewise((sp.log(sp.Abs(x)), sp.Abs(x) > PROTECT_EPS), (sp.Integer(0), True),
-                        evaluate=False)
+    return _cases(sp, sp.log(sp.Abs(x, evaluate=False), evaluate=False), x, sp.Integer(0))
 
 
 _DEFS: list[tuple[str, int, str, str | None, Callable[..., Any]]] = [
