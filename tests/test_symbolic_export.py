@@ -167,3 +167,17 @@ def test_expression_module_needs_numpy_only():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[0.25, 1.0]"
+
+
+def test_latex_of_protected_operators_nested_over_min_max_and_cos_agrees_with_evaluate():
+    """The guarded cases, assembled from their parts (functions._cases), print and lambdify to
+    the values `evaluate` gives, with guards nested inside guards."""
+    import numpy as np
+    import sympy as sp
+
+    e = Expression.parse("inv(min(cos(s0), s1) - inv(max(s1, cos(s0)))) + log(s0 / s1)")
+    text = e.latex()
+    assert text.count("\\begin{cases}") >= 4 and "0.001" in text  # one per guard at least
+    f = sp.lambdify(sp.symbols("s0 s1"), e.sympy(), "numpy")
+    X = np.array([[0.3, 2.0], [-1.2, 0.5], [2.0, -0.7]])
+    np.testing.assert_allclose([f(*x) for x in X], e.evaluate(X), rtol=1e-12)
