@@ -140,6 +140,12 @@ class Config:
     final_distill_beta: float = _help("DAgger round r of the final distillation lets the "
                                       "network act with probability beta**r per step "
                                       "(0: formula-only rollouts)", default=0.0)
+    final_distill_val_episodes: int = _help("validation episodes (env seeds 50000+i) that "
+                                            "score each DAgger round of the final distillation "
+                                            "(the best round is kept) and check its tuned "
+                                            "constants", default=30)
+    final_distill_select_episodes: int = _help("episodes that score each Pareto candidate of "
+                                               "the final distillation's fits", default=10)
     final_distill_anchor: bool = _help("the final distillation scores each action dimension's "
                                        "candidates with the network driving the others (DSP's "
                                        "anchoring; Box actions)", default=False)
@@ -239,6 +245,9 @@ class Config:
             (self.final_distill_population >= 2, "final_distill_population must be >= 2"),
             (self.final_distill_generations >= 1, "final_distill_generations must be >= 1"),
             (0.0 <= self.final_distill_beta <= 1.0, "final_distill_beta must be in [0, 1]"),
+            (self.final_distill_val_episodes >= 1, "final_distill_val_episodes must be >= 1"),
+            (self.final_distill_select_episodes >= 1,
+             "final_distill_select_episodes must be >= 1"),
             (self.final_distill_weights in ("none", "viper"),
              f"final_distill_weights must be none or viper, got '{self.final_distill_weights}'"),
         ]
@@ -426,7 +435,10 @@ PRESETS: dict[str, dict[str, Any]] = {
 # (-233.5 -> -204.0) with the network acting with probability 0.5**r in round r (chosen on the
 # tuned formulas' validation returns, seeds 50000+i: S-PPO -198.2 against -219.1, 5 seeds), VIPER
 # weights for the discrete presets (Acrobot -83.5 -> -81.4, CartPole's
-# worst seed 480.9 -> 498.6; mixed on PPO's runs: Acrobot -79.4 -> -84.5).
+# worst seed 480.9 -> 498.6; mixed on PPO's runs: Acrobot -79.4 -> -84.5), and for them 100
+# validation episodes per DAgger round and 30 per Pareto candidate instead of 30 and 10 (the
+# chosen round's 30-episode validation overrated it by up to 15 on Acrobot; S-PPO's Acrobot
+# formulas -81.4 -> -76.7, CartPole's seed 3 498.6 -> 500).
 _PPO = dict(algo="ppo", hidden=(64, 64), activation="tanh", lr=3e-4, checkpoint_every=10,
             sr_population=1000, sr_generations=20, sr_warm_population=500,
             sr_warm_generations=5, sr_tournament=20, sr_max_length=25, sr_parsimony=0.001)
@@ -436,13 +448,15 @@ PRESETS.update({
                          lr=1e-3, anneal_lr=True, clip_range=0.2, anneal_clip=True,
                          sr_start=100, sr_every=10, is_start=150, is_stop=350,
                          sr_functions=("add", "sub", "mul", "div"),
-                         final_distill_weights="viper"),
+                         final_distill_weights="viper", final_distill_val_episodes=100,
+                         final_distill_select_episodes=30),
     "ppo-acrobot": dict(_PPO, env="Acrobot-v1", total_steps=1_000_000, n_envs=16, n_steps=256,
                         gae_lambda=0.94, gamma=0.99, n_epochs=4, ent_coef=0.0,
                         normalize_obs=True, normalize_reward=True, sr_start=60, sr_every=10,
                         is_start=80, is_stop=200, sr_functions=("add", "sub", "mul", "div",
                                                                 "cos"),
-                        final_distill_weights="viper"),
+                        final_distill_weights="viper", final_distill_val_episodes=100,
+                        final_distill_select_episodes=30),
     "ppo-lunarlander": dict(_PPO, env="LunarLanderContinuous-v3", total_steps=1_000_000,
                             n_envs=16, n_steps=1024, batch_size=64, gae_lambda=0.98,
                             gamma=0.999, n_epochs=4, ent_coef=0.01, sr_start=20, sr_every=5,
