@@ -177,7 +177,13 @@ def run(env_id: str, variant: str = "") -> None:
 # VIPER weights for Acrobot, anchoring for LunarLanderContinuous, 10 rounds for Pendulum): per
 # env the grid run whose final formula has the best validation return (after tuning where the
 # tuned constants were kept), among its 10 runs.
-CHOSEN = {"Pendulum-v1": "teacher=teachers/Pendulum-v1-s-ppo-seed0,reuse=final",
+# Fourth round (Pendulum): the same teacher and the preset's DAgger settings with 5x the CMA-ES
+# budget (200 evaluations x 50 episodes instead of 40 x 20) and 100 validation episodes:
+# validation -145.2 after tuning (100 episodes) against -169.6 (30) for its final distillation.
+CHOSEN = {"Pendulum-v1": "teacher=teachers/Pendulum-v1-s-ppo-seed0,rounds=10,beta=0.5,"
+                         "population=3000,generations=40,target=unclipped,"
+                         "functions=add+sub+mul+div,tune_evaluations=200,tune_episodes=50,"
+                         "val_episodes=100",
           "Acrobot-v1": "teacher=teachers/Acrobot-v1-ppo-seed1,reuse=final",
           "CartPole-v1": "target=logits",
           "LunarLander-v3": "rounds=3,candidates=8,tune_evaluations=0",  # the only run (time)
