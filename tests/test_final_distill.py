@@ -92,10 +92,10 @@ def test_final_distill_settings_reach_the_distiller():
     c = from_preset("ppo-lunarlander", algo="s-ppo", final_distill_rounds=7,
                     final_distill_weights="viper", final_distill_anchor=True,
                     final_distill_beta=0.5, final_distill_val_episodes=70,
-                    final_distill_select_episodes=20)
+                    final_distill_select_episodes=20, final_distill_tune_episodes=45)
     box, discrete = distill_config(c, discrete=False), distill_config(c, discrete=True)
-    assert (box.val_episodes, box.select_episodes) == (70, 20) == \
-        (discrete.val_episodes, discrete.select_episodes)
+    assert (box.val_episodes, box.select_episodes, box.tune_episodes) == (70, 20, 45) == \
+        (discrete.val_episodes, discrete.select_episodes, discrete.tune_episodes)
     assert (box.rounds, box.weights, box.anchor, box.target) == (7, "none", True, "unclipped")
     assert box.beta == discrete.beta == 0.5
     assert (discrete.weights, discrete.anchor, discrete.target) == ("viper", False, "logits")

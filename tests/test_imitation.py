@@ -2,6 +2,7 @@
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -74,6 +75,26 @@ def test_constant_tuning_raises_the_return_of_a_misscaled_cartpole_formula():
     assert report["return_after"] >= report["return_before"] + 150
     assert returns(env, make(tuned), seeds).mean() == pytest.approx(report["return_after"])
     assert constants(tuned) != constants(bad)
+
+
+def test_tuning_other_candidates_keeps_the_best_tuned_set_on_validation():
+    from sreinforce.imitation.api import _tune
+
+    env = make_env("CartPole-v1")
+    names, make, _ = policy_factory(_teacher(), "protected")
+    chosen = [Expression(Call("add", (Const(0.9), Call("mul", (Const(0.0), Var(0))))), S)]
+    others = [(50.0, 0, chosen[0]), (40.0, 0, _pi0(0.7, 1.0))]  # a duplicate, then a new one
+    cfg = DistillConfig(tune_evaluations=40, tune_episodes=5, tune_sigma=0.3, **TINY)
+    val = [50_000 + i for i in range(5)]
+    one, rep1, v1 = _tune(chosen, others, make, env, val, cfg, print)
+    two, rep2, v2 = _tune(chosen, others, make, env, val, replace(cfg, tune_candidates=3),
+                          print)
+    assert "candidates" not in rep1 and v1 < 50  # a constant push cannot balance the pole
+    assert v1 == pytest.approx(returns(env, make(one), val).mean())
+    assert len(rep2["candidates"]) == 2  # the duplicate of the chosen formula is skipped
+    assert v2 == max(c["validation_after"] for c in rep2["candidates"]) >= v1 + 150
+    assert v2 == pytest.approx(returns(env, make(two), val).mean())
+    assert rep2["evaluations"] == sum(c["evaluations"] for c in rep2["candidates"])
 
 
 def test_evaluate_policy_of_sb3_accepts_a_symbolic_policy():

@@ -128,6 +128,9 @@ class Config:
                                       default=5)
     final_distill_tune: int = _help("CMA-ES evaluations of the final formula's constants "
                                     "(0 = no tuning)", default=40)
+    final_distill_tune_episodes: int = _help("episodes (fixed env seeds 60000+i) per CMA-ES "
+                                             "evaluation of the final formula's constants",
+                                             default=20)
     final_distill_population: int = _help("GP population of the final distillation's fits "
                                           "(one-off, so larger than the online fits')",
                                           default=3000)
@@ -245,6 +248,8 @@ class Config:
             (self.final_distill_population >= 2, "final_distill_population must be >= 2"),
             (self.final_distill_generations >= 1, "final_distill_generations must be >= 1"),
             (0.0 <= self.final_distill_beta <= 1.0, "final_distill_beta must be in [0, 1]"),
+            (self.final_distill_tune_episodes >= 1,
+             "final_distill_tune_episodes must be >= 1"),
             (self.final_distill_val_episodes >= 1, "final_distill_val_episodes must be >= 1"),
             (self.final_distill_select_episodes >= 1,
              "final_distill_select_episodes must be >= 1"),

@@ -70,6 +70,10 @@ class DistillConfig:
     """Episodes (fixed env seeds) per CMA-ES evaluation."""
     tune_sigma: float = 0.1
     """CMA-ES step, relative to max(|constant|, 0.1)."""
+    tune_candidates: int = 1
+    """Formula sets whose constants are tuned: the chosen formulas and, beyond the first, the
+    kept round's other candidates by selection return (each replacing its output's chosen
+    formula); the set with the best validation return after tuning is kept."""
     target: str = "probs"
     """Discrete teachers: fit the probabilities ('probs', K-1 formulas and the remainder) or
     the logits relative to the last action ('logits', pi = softmax(f, 0)). Box teachers:
@@ -97,6 +101,7 @@ class DistillConfig:
                    and self.max_nodes >= 1,
                    "population must be >= 2; generations, max_length, max_nodes >= 1"),
                   (self.tune_sigma > 0, "tune_sigma must be > 0"),
+                  (self.tune_candidates >= 1, "tune_candidates must be >= 1"),
                   (self.candidates >= 1, "candidates must be >= 1"),
                   (self.select_episodes >= 1 and self.val_episodes >= 1,
                    "select_episodes and val_episodes must be >= 1"),
@@ -180,10 +185,8 @@ def distill_teacher(teacher: Teacher | str, env_id: str | None = None,
     exprs = result["exprs"]
     tuning: dict[str, Any] | None = None
     if cfg.tune_evaluations > 0:
-        tune_seeds = [TUNE_SEED_BASE + i for i in range(cfg.tune_episodes)]
-        tuned, tuning = tune_constants(exprs, make, env, tune_seeds, cfg.tune_evaluations,
-                                       cfg.tune_sigma, cfg.seed)
-        val_after = float(returns(env, make(tuned), val_seeds).mean())
+        tuned, tuning, val_after = _tune(exprs, result["others"], make, env, val_seeds, cfg,
+                                         log)
         tuning.update(validation_before=result["validation_return"],
                       validation_after=val_after,
                       kept=val_after > result["validation_return"])
@@ -211,6 +214,43 @@ def distill_teacher(teacher: Teacher | str, env_id: str | None = None,
               "nodes": [e.complexity for e in policy.expressions.values()],
               "semantics": cfg.semantics, "seconds": time.perf_counter() - start}
     return policy, report
+
+
+def _tune(exprs: list[Expression], others: list[tuple[float, int, Expression]],
+          make: Callable[[list[Expression]], SymbolicPolicy], env: Any, val_seeds: list[int],
+          cfg: DistillConfig, log: Callable[[str], None]
+          ) -> tuple[list[Expression], dict[str, Any], float]:
+    """CMA-ES on the constants of ``tune_candidates`` formula sets (the chosen formulas, then
+    the kept round's other candidates by selection return, each in its output's place): the
+    tuned set with the best validation return, the report of its tuning, that return."""
+    tune_seeds = [TUNE_SEED_BASE + i for i in range(cfg.tune_episodes)]
+    sets = [list(exprs)]
+    for _, k, expr in others:
+        if len(sets) >= cfg.tune_candidates:
+            break
+        if any(str(b[k]) == str(expr) for b in sets):  # the same formula printed: a duplicate
+            continue
+        sets.append(exprs[:k] + [expr] + exprs[k + 1:])
+    best: tuple[float, list[Expression], dict[str, Any]] | None = None
+    tried = []
+    for i, start in enumerate(sets):
+        tuned, report = tune_constants(start, make, env, tune_seeds, cfg.tune_evaluations,
+                                       cfg.tune_sigma, cfg.seed)
+        val = float(returns(env, make(tuned), val_seeds).mean())
+        tried.append({"formulas": [str(e) for e in tuned], "return_before":
+                      report["return_before"], "return_after": report["return_after"],
+                      "validation_after": val, "evaluations": report["evaluations"]})
+        if len(sets) > 1:
+            log(f"tuned set {i}: tuning seeds {report['return_before']:.1f} -> "
+                f"{report['return_after']:.1f}, validation {val:.1f}")
+        if best is None or val > best[0]:
+            best = (val, tuned, report)
+    assert best is not None
+    report = dict(best[2])
+    if len(sets) > 1:
+        report["candidates"] = tried
+        report["evaluations"] = sum(t["evaluations"] for t in tried)
+    return best[1], report, best[0]
 
 
 def final_distill(agent: Any, config: DistillConfig | None = None,

@@ -24,6 +24,8 @@ _FLAGS = {  # DistillConfig field -> (type, help); the defaults are DistillConfi
     "tune_evaluations": (int, "CMA-ES evaluations of the constants (0: no tuning)"),
     "tune_episodes": (int, "episodes per CMA-ES evaluation (fixed env seeds)"),
     "tune_sigma": (float, "CMA-ES step relative to max(|constant|, 0.1)"),
+    "tune_candidates": (int, "tune the chosen formulas and the K-1 best other candidates of "
+                        "the kept round; keep the best on validation"),
     "seed": (int, "seed of the GP fits"),
 }
 

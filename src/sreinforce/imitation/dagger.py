@@ -134,9 +134,9 @@ def run_dagger(teacher: Teacher, env: Any, make_policy: MakePolicy, names: list[
             fitted.append(folded(reg.expression_))
             warm[k] = [e for e, _ in reg.pareto_]
         t2 = time.perf_counter()
-        chosen, table = select_by_return(fronts, fitted, names, make_policy, env, select_seeds,
-                                         cfg.candidates, cfg.tolerance, cfg.max_nodes,
-                                         anchor=teacher if cfg.anchor else None)
+        chosen, table, others = select_by_return(
+            fronts, fitted, names, make_policy, env, select_seeds, cfg.candidates,
+            cfg.tolerance, cfg.max_nodes, anchor=teacher if cfg.anchor else None)
         val = returns(env, make_policy(chosen), val_seeds)
         t3 = time.perf_counter()
         entry = {"round": r, "beta": beta if r > 0 else None, "rows": int(len(data.X)),
@@ -150,8 +150,9 @@ def run_dagger(teacher: Teacher, env: Any, make_policy: MakePolicy, names: list[
         log(f"round {r}: {len(data.X)} states, validation return {val.mean():.1f}, "
             f"nodes {entry['nodes']}, {t3 - t0:.0f}s")
         if best is None or val.mean() > best["validation_return"]:
-            best = {"round": r, "validation_return": float(val.mean()), "exprs": chosen}
+            best = {"round": r, "validation_return": float(val.mean()), "exprs": chosen,
+                    "others": others}
         current = chosen
-    return {"exprs": best["exprs"], "best_round": best["round"],
+    return {"exprs": best["exprs"], "others": best["others"], "best_round": best["round"],
             "validation_return": best["validation_return"], "history": history,
             "data": data, "val_seeds": val_seeds}

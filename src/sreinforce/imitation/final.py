@@ -27,13 +27,14 @@ SUMMARY_KEY = "final_formula_eval_greedy"
 
 def distill_config(config: Any, discrete: bool) -> DistillConfig:
     """The `DistillConfig` of a run's final distillation: the run's GP function set and seed,
-    its final_distill_* settings (rounds, teacher mixing beta, CMA-ES budget, GP population
-    and generations, validation and selection episodes, VIPER weights for discrete actions, anchoring for Box actions; each
-    ignored for the other),
+    its final_distill_* settings (rounds, teacher mixing beta, CMA-ES budget and episodes, GP
+    population and generations, validation and selection episodes, VIPER weights for discrete
+    actions, anchoring for Box actions; each ignored for the other),
     logits (discrete) or the unclipped mean (Box) as targets (the targets that won on
     validation in results/distill, docs/choices.md)."""
     return DistillConfig(rounds=config.final_distill_rounds,
                          tune_evaluations=config.final_distill_tune,
+                         tune_episodes=config.final_distill_tune_episodes,
                          population=config.final_distill_population,
                          generations=config.final_distill_generations,
                          functions=tuple(config.sr_functions), seed=config.seed,
@@ -86,7 +87,7 @@ def finish(agent: Any, run_dir: str | Path, log: Any = lambda s: None) -> dict[s
 FIELDS = ("final_distill", "final_distill_rounds", "final_distill_tune",
           "final_distill_population", "final_distill_generations", "final_distill_weights",
           "final_distill_anchor", "final_distill_beta", "final_distill_val_episodes",
-          "final_distill_select_episodes")
+          "final_distill_tune_episodes", "final_distill_select_episodes")
 """Config fields that only the final distillation reads: a trained run whose config differs
 from a plan in these alone needs no retraining, only `finish`."""
 

@@ -81,8 +81,10 @@ def select_by_return(fronts: list[list[tuple[Expression, dict[str, Any]]]],
                      current: list[Expression], names: list[str], make_policy: MakePolicy,
                      env: gym.Env, seeds: Sequence[int], candidates: int = 16,
                      tolerance: float = 0.02, max_nodes: int = 30, anchor: Any = None
-                     ) -> tuple[list[Expression], list[dict[str, Any]]]:
-    """(chosen formula per output, equation table rows); see the module docstring."""
+                     ) -> tuple[list[Expression], list[dict[str, Any]],
+                                list[tuple[float, int, Expression]]]:
+    """(chosen formula per output, equation table rows, the candidates not chosen as
+    (return, output, formula), best return first); see the module docstring."""
     chosen = list(current)
     table: list[dict[str, Any]] = []
     for k, front in enumerate(fronts):
@@ -103,6 +105,9 @@ def select_by_return(fronts: list[list[tuple[Expression, dict[str, Any]]]],
         pick["chosen"] = True
         chosen[k] = pick["_expr"]
         table += rows
+    others = sorted(((row["return"], names.index(row["output"]), row["_expr"])
+                     for row in table if not row["chosen"]),
+                    key=lambda t: (-t[0], t[2].complexity))
     for row in table:
         row.pop("_expr")
-    return chosen, table
+    return chosen, table, others
