@@ -443,7 +443,9 @@ PRESETS: dict[str, dict[str, Any]] = {
 # worst seed 480.9 -> 498.6; mixed on PPO's runs: Acrobot -79.4 -> -84.5), and for them 100
 # validation episodes per DAgger round and 30 per Pareto candidate instead of 30 and 10 (the
 # chosen round's 30-episode validation overrated it by up to 15 on Acrobot; S-PPO's Acrobot
-# formulas -81.4 -> -76.7, CartPole's seed 3 498.6 -> 500).
+# formulas -81.4 -> -76.7, CartPole's seed 3 498.6 -> 500); for Pendulum also 200 CMA-ES
+# evaluations x 50 episodes instead of 40 x 20 (results/distill's Pendulum teacher: -167.7 ->
+# -143.9 on its 300 evaluation episodes).
 _PPO = dict(algo="ppo", hidden=(64, 64), activation="tanh", lr=3e-4, checkpoint_every=10,
             sr_population=1000, sr_generations=20, sr_warm_population=500,
             sr_warm_generations=5, sr_tournament=20, sr_max_length=25, sr_parsimony=0.001)
@@ -473,7 +475,8 @@ PRESETS.update({
                          clip_range=0.2, use_sde=True, sde_sample_freq=4, checkpoint_every=5,
                          sr_start=8, sr_every=2, is_start=10, is_stop=20,
                          sr_functions=("add", "sub", "mul", "div"), final_distill_rounds=10,
-                         final_distill_beta=0.5),
+                         final_distill_beta=0.5, final_distill_tune=200,
+                         final_distill_tune_episodes=50, final_distill_val_episodes=100),
     "ppo-mountaincar": dict(_PPO, env="MountainCarContinuous-v0", total_steps=20_000,
                             normalize_obs=True, normalize_reward=True, n_envs=1, n_steps=8,
                             batch_size=256, gamma=0.9999, lr=7.77e-5, ent_coef=0.00429,
