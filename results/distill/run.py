@@ -9,6 +9,7 @@ episodes), each reference under its own semantics (DSP's: unprotected, NaN -> 0,
 
 from __future__ import annotations
 
+import hashlib
 import json
 import sys
 import time
@@ -180,22 +181,35 @@ def run(env_id: str, variant: str = "") -> None:
 # Fourth round (Pendulum): the same teacher and the preset's DAgger settings with 5x the CMA-ES
 # budget (200 evaluations x 50 episodes instead of 40 x 20) and 100 validation episodes:
 # validation -145.2 after tuning (100 episodes) against -169.6 (30) for its final distillation.
+# Fourth round (Acrobot): the grid's final distillations redone with ppo-acrobot's 100
+# validation / 30 selection episodes; by the third round's rule (best validation among the 10
+# runs) S-PPO seed 1 (-73.7 on 100 episodes; the third round's PPO seed 1: -74.8 on 30).
+# Fourth round (MountainCar): the third round's teacher and final-distill settings with the
+# CMA-ES on 6 formula sets (--tune-candidates 6), 120 evaluations x 30 episodes, step 0.3, 100
+# validation episodes: validation 99.07 against 98.55 (30 episodes) for the reuse-final row;
+# the same with 200 x 20 evaluations overfitted (every tuned set below the untuned formula's
+# validation, 97.0: nothing kept).
 CHOSEN = {"Pendulum-v1": "teacher=teachers/Pendulum-v1-s-ppo-seed0,rounds=10,beta=0.5,"
                          "population=3000,generations=40,target=unclipped,"
                          "functions=add+sub+mul+div,tune_evaluations=200,tune_episodes=50,"
                          "val_episodes=100",
-          "Acrobot-v1": "teacher=teachers/Acrobot-v1-ppo-seed1,reuse=final",
+          "Acrobot-v1": "teacher=teachers/Acrobot-v1-s-ppo-seed1,reuse=final",
           "CartPole-v1": "target=logits",
           "LunarLander-v3": "rounds=3,candidates=8,tune_evaluations=0",  # the only run (time)
           "LunarLanderContinuous-v3":
               "teacher=teachers/LunarLanderContinuous-v3-ppo-seed4,reuse=final",
           "MountainCarContinuous-v0":
-              "teacher=teachers/MountainCarContinuous-v0-s-ppo-seed1,reuse=final"}
+              "teacher=teachers/MountainCarContinuous-v0-s-ppo-seed1,population=3000,"
+              "generations=40,target=unclipped,functions=add+sub+mul+div+min+max,seed=1,"
+              "tune_evaluations=120,tune_episodes=30,tune_sigma=0.3,tune_candidates=6,"
+              "val_episodes=100"}
 
 
 def _stem(env_id: str, variant: str) -> str:
     """File name stem of one run: ENV or ENV.key-value.key-value (a teacher path flattened)."""
     text = variant.replace("=", "-").replace(",", ".").replace("teachers/", "").replace("/", "_")
+    if len(f"{env_id}.{text}.policy.json") > 255:  # the file-name limit: named by its hash
+        text = text[:80] + "." + hashlib.sha1(variant.encode()).hexdigest()[:10]
     return env_id + (f".{text}" if variant else "")
 
 

@@ -444,8 +444,8 @@ PRESETS: dict[str, dict[str, Any]] = {
 # validation episodes per DAgger round and 30 per Pareto candidate instead of 30 and 10 (the
 # chosen round's 30-episode validation overrated it by up to 15 on Acrobot; S-PPO's Acrobot
 # formulas -81.4 -> -76.7, CartPole's seed 3 498.6 -> 500); for Pendulum also 200 CMA-ES
-# evaluations x 50 episodes instead of 40 x 20 (results/distill's Pendulum teacher: -167.7 ->
-# -143.9 on its 300 evaluation episodes).
+# evaluations x 50 episodes instead of 40 x 20 (S-PPO's final formulas -187.6 -> -160.5, PPO's
+# -215.4 -> -169.6; results/distill's Pendulum teacher -167.7 -> -143.9 on 300 episodes).
 _PPO = dict(algo="ppo", hidden=(64, 64), activation="tanh", lr=3e-4, checkpoint_every=10,
             sr_population=1000, sr_generations=20, sr_warm_population=500,
             sr_warm_generations=5, sr_tournament=20, sr_max_length=25, sr_parsimony=0.001)

@@ -239,7 +239,8 @@ def _tune(exprs: list[Expression], others: list[tuple[float, int, Expression]],
         val = float(returns(env, make(tuned), val_seeds).mean())
         tried.append({"formulas": [str(e) for e in tuned], "return_before":
                       report["return_before"], "return_after": report["return_after"],
-                      "validation_after": val, "evaluations": report["evaluations"]})
+                      "validation_after": val, "evaluations": report["evaluations"],
+                      "seconds": report["seconds"]})
         if len(sets) > 1:
             log(f"tuned set {i}: tuning seeds {report['return_before']:.1f} -> "
                 f"{report['return_after']:.1f}, validation {val:.1f}")
@@ -250,6 +251,7 @@ def _tune(exprs: list[Expression], others: list[tuple[float, int, Expression]],
     if len(sets) > 1:
         report["candidates"] = tried
         report["evaluations"] = sum(t["evaluations"] for t in tried)
+        report["seconds"] = sum(t["seconds"] for t in tried)
     return best[1], report, best[0]
 
 
