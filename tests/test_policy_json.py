@@ -49,6 +49,8 @@ def _import(path):
     ("prob_eps", float("nan"), "prob_eps must be a number"),
     ("prob_eps", 0.7, "prob_eps must be a number in (0, 0.5)"),
     ("std_floor", f"0.01\n{CODE}", "std_floor must be a number"),
+    ("std_floor", 10**400, "std_floor must be a number"),  # beyond float64: no OverflowError
+    ("low", [10**400, 1], "low must be a list of 2 numbers"),
     ("low", [f"-1); {CODE}; (", 1], "low must be a list of 2 numbers"),
     ("high", [1.0], "high must be a list of 2 numbers"),
     ("format_version", "1", "no format_version"),

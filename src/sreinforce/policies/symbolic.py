@@ -104,8 +104,9 @@ def _integer(name: str, value: Any, low: int, high: int = MAX_OUTPUTS) -> int:
 
 def _finite(name: str, value: Any, low: float, high: float) -> float:
     ok = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
-        value, (bool, np.bool_))
-    if not ok or not math.isfinite(value) or not low < value < high:
+        value, (bool, np.bool_)) and not (isinstance(value, int) and abs(value) > 2**1023)
+    if not ok or not math.isfinite(value) or not low < value < high:  # an int beyond float64
+        # is refused first: math.isfinite(10**400) raises OverflowError
         raise UserError(f"policy field {name} must be a number in ({low:g}, {high:g}), "
                         f"got {value!r:.80}")
     return float(value)
@@ -121,7 +122,7 @@ def _choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
 def _bounds(name: str, value: Any, n: int) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):  # OverflowError: an int beyond float64
         arr = None
     if arr is None or arr.shape != (n,) or np.isnan(arr).any() or (
             isinstance(value, (list, tuple)) and any(isinstance(v, (bool, str)) for v in value)):
