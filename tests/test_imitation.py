@@ -78,7 +78,7 @@ def test_constant_tuning_raises_the_return_of_a_misscaled_cartpole_formula():
 
 
 def test_tuning_other_candidates_keeps_the_best_tuned_set_on_validation():
-    from sreinforce.imitation.api import _tune
+    from sreinforce.imitation.api import tune_formula_sets
 
     env = make_env("CartPole-v1")
     names, make, _ = policy_factory(_teacher(), "protected")
@@ -86,9 +86,9 @@ def test_tuning_other_candidates_keeps_the_best_tuned_set_on_validation():
     others = [(50.0, 0, chosen[0]), (40.0, 0, _pi0(0.7, 1.0))]  # a duplicate, then a new one
     cfg = DistillConfig(tune_evaluations=40, tune_episodes=5, tune_sigma=0.3, **TINY)
     val = [50_000 + i for i in range(5)]
-    one, rep1, v1 = _tune(chosen, others, make, env, val, cfg, print)
-    two, rep2, v2 = _tune(chosen, others, make, env, val, replace(cfg, tune_candidates=3),
-                          print)
+    one, rep1, v1 = tune_formula_sets(chosen, others, make, env, val, cfg, print)
+    two, rep2, v2 = tune_formula_sets(chosen, others, make, env, val,
+                                      replace(cfg, tune_candidates=3), print)
     assert "candidates" not in rep1 and v1 < 50  # a constant push cannot balance the pole
     assert v1 == pytest.approx(returns(env, make(one), val).mean())
     assert len(rep2["candidates"]) == 2  # the duplicate of the chosen formula is skipped

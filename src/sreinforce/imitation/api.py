@@ -185,8 +185,8 @@ def distill_teacher(teacher: Teacher | str, env_id: str | None = None,
     exprs = result["exprs"]
     tuning: dict[str, Any] | None = None
     if cfg.tune_evaluations > 0:
-        tuned, tuning, val_after = _tune(exprs, result["others"], make, env, val_seeds, cfg,
-                                         log)
+        tuned, tuning, val_after = tune_formula_sets(exprs, result["others"], make, env,
+                                                     val_seeds, cfg, log)
         tuning.update(validation_before=result["validation_return"],
                       validation_after=val_after,
                       kept=val_after > result["validation_return"])
@@ -216,10 +216,10 @@ def distill_teacher(teacher: Teacher | str, env_id: str | None = None,
     return policy, report
 
 
-def _tune(exprs: list[Expression], others: list[tuple[float, int, Expression]],
-          make: Callable[[list[Expression]], SymbolicPolicy], env: Any, val_seeds: list[int],
-          cfg: DistillConfig, log: Callable[[str], None]
-          ) -> tuple[list[Expression], dict[str, Any], float]:
+def tune_formula_sets(exprs: list[Expression], others: list[tuple[float, int, Expression]],
+                      make: Callable[[list[Expression]], SymbolicPolicy], env: Any,
+                      val_seeds: list[int], cfg: DistillConfig, log: Callable[[str], None]
+                      ) -> tuple[list[Expression], dict[str, Any], float]:
     """CMA-ES on the constants of ``tune_candidates`` formula sets (the chosen formulas, then
     the kept round's other candidates by selection return, each in its output's place): the
     tuned set with the best validation return, the report of its tuning, that return."""
