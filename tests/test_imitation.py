@@ -177,6 +177,11 @@ def test_cli_distils_an_sb3_teacher_end_to_end(sb3_cartpole, tmp_path, capsys):
     assert main(args) == 0
     policy = SymbolicPolicy.from_json(json.loads((out / "policy.json").read_text()))
     report = json.loads((out / "report.json").read_text())
+    t = report["tuning"]  # the printed validation return is the written formula's
+    final = t["validation_after"] if t["kept"] else report["validation_return"]
+    assert f"validation return {final:.1f} (teacher" in capsys.readouterr().out
+    assert final == pytest.approx(returns(make_env("CartPole-v1"), policy,
+                                          range(50_000, 50_003)).mean())
     assert [r["round"] for r in report["rounds"]] == [0, 1]
     assert report["rounds"][1]["rows"] > report["rounds"][0]["rows"]
     assert report["tuning"]["evaluations"] == 6

@@ -91,7 +91,10 @@ def run(args: argparse.Namespace) -> int:
     policy, report = distill_teacher(teacher, config=config, log=print)
     write_outputs(out, policy, report)
     print(policy)
-    print(f"validation return {report['validation_return']:.1f} (teacher "
+    tuning = report["tuning"]
+    final = tuning["validation_after"] if tuning and tuning["kept"] else \
+        report["validation_return"]  # the printed formula's: after tuning where it was kept
+    print(f"validation return {final:.1f} (teacher "
           f"{report['teacher_validation_return']['mean']:.1f}), nodes {report['nodes']}, "
           f"{report['seconds']:.0f}s")
     print(f"wrote {out / 'policy.json'}, {out / 'report.json'}, {out / 'equations.csv'}")
