@@ -159,3 +159,35 @@ def test_pretrain_cli_on_a_tiny_corpus(tmp_path, capsys):
         p.name for p in out.iterdir()}
     assert "corpus: 7 SMILES" in capsys.readouterr().out
     assert main(["chem", "pretrain", "--corpus", str(tmp_path / "none.smi")]) == 2
+
+
+def test_random_smiles_rewrite_the_same_molecule_reproducibly_and_keep_what_they_cannot():
+    from sreinforce.chem.molecules import RandomSmiles, canonical
+
+    smiles = ["c1ccc(cc1)C(=O)NCCO", "CC(C)Cc1ccc(cc1)C(C)C(=O)O", "C1CC"]
+    rewrite = RandomSmiles(smiles, max_length=100)
+    a = [rewrite(smiles, random.Random(3)) for _ in range(2)]
+    assert a[0] == a[1]  # the same rng, the same strings
+    forms = {s for k in range(20) for s in rewrite(smiles[:1], random.Random(k))}
+    assert len(forms) >= 5  # many atom orders ...
+    assert {canonical(s) for s in forms} == {canonical(smiles[0])}  # ... of one molecule
+    assert rewrite(["C1CC"], random.Random(0)) == ["C1CC"]  # unparsable: kept as given
+    short = RandomSmiles(smiles[:1], max_length=len(smiles[0]) - 1)
+    assert short(smiles[:1], random.Random(0)) == smiles[:1]  # too long: kept as given
+
+
+def test_pretrain_with_randomized_smiles_records_it_and_changes_the_training(tmp_path):
+    from sreinforce.chem.pretrain import pretrain_generator
+
+    corpus = ["CCOc1ccccc1", "c1ccc(cc1)C(=O)N", "CC(=O)Oc1ccccc1C(=O)O", "CCN(CC)CC",
+              "OCC(O)CO", "C1CCCCC1N", "Clc1ccc(Cl)cc1", "CC(C)CO"]
+    metas = [pretrain_generator(corpus, tmp_path / str(r), TINY, steps=4, batch=4,
+                                eval_every=100, randomize=r, log=lambda t: None)
+             for r in (False, True)]
+    assert [m["randomize"] for m in metas] == [False, True]
+    nll = [m["history"][-1]["held_nll"] for m in metas]
+    assert nll[0] != nll[1] and all(np.isfinite(nll))
+    pred = pretrain_predictor(corpus * 3, np.arange(24, dtype=float) % 5, tmp_path / "p",
+                              PredictorConfig(embedding=8, hidden=8, dense=8), epochs=1,
+                              randomize=True, log=lambda t: None)
+    assert pred["randomize"] and np.isfinite(pred["history"][0]["held_r2_randomized"])

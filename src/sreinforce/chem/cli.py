@@ -46,14 +46,16 @@ def cmd_pretrain(args: argparse.Namespace) -> int:
                                  stack_depth=args.stack_depth)
         meta = pretrain_generator(corpus, out, config, steps=args.steps, minutes=args.minutes,
                                   batch=args.batch, seed=args.seed,
-                                  stop_after=args.stop_after, log=log)
+                                  stop_after=args.stop_after, randomize=args.randomize,
+                                  log=log)
         print(f"generator: {meta['steps']} steps, {meta['history'][-1]['valid']:.1%} valid, "
               f"written to {out / 'generator.pt'}")
     if args.model in ("predictor", "all"):
         for kind in args.labels:
             smiles, y = _labels(kind, corpus)
             meta = pretrain_predictor(smiles, y, out, epochs=args.epochs, seed=args.seed,
-                                      minutes=args.predictor_minutes, label_name=kind, log=log)
+                                      minutes=args.predictor_minutes, label_name=kind,
+                                      randomize=args.randomize, log=log)
             print(f"predictor ({kind}): held-out R2 {meta['held_r2']:.3f}, "
                   f"RMSE {meta['held_rmse']:.3f}")
     return 0
@@ -129,6 +131,9 @@ def add_commands(sub) -> None:
                    default=["crippen", "experimental"])
     p.add_argument("--epochs", type=int, default=30, help="predictor epochs")
     p.add_argument("--predictor-minutes", type=float, default=None)
+    p.add_argument("--randomize", action="store_true",
+                   help="train on randomised SMILES, a new atom order each time a molecule is "
+                        "drawn (Arus-Pous et al. 2019; default: the corpus strings as given)")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(func=_guarded(cmd_pretrain))
 

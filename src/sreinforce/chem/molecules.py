@@ -40,6 +40,28 @@ def canonical(smiles: str) -> str | None:
     return None if mol is None else Chem.MolToSmiles(mol)
 
 
+class RandomSmiles:
+    """Randomised SMILES (Arus-Pous et al. 2019): each call writes every molecule of ``smiles``
+    anew from a random atom order, seeded from ``rng``, so the same rng gives the same strings.
+    A string RDKit cannot parse, or whose rewrite leaves the 45-token alphabet or ``max_length``
+    characters, is kept as given."""
+
+    def __init__(self, smiles: list[str], max_length: int = 100) -> None:
+        self.max_length = max_length
+        self.mols = {s: parse(s) for s in dict.fromkeys(smiles)}
+
+    def __call__(self, smiles: list[str], rng) -> list[str]:
+        from sreinforce.chem.vocab import in_alphabet
+
+        out = []
+        for s in smiles:
+            seed = rng.randrange(2**31)
+            mol = self.mols.get(s) if s in self.mols else parse(s)
+            r = s if mol is None else Chem.MolToRandomSmilesVect(mol, 1, randomSeed=seed)[0]
+            out.append(r if in_alphabet(r) and len(r) <= self.max_length else s)
+        return out
+
+
 def fingerprint_of(mol) -> np.ndarray:
     """1024-bit Morgan fingerprint (radius 2) of an RDKit molecule as float64 0/1."""
     return _FPGEN.GetFingerprintAsNumPy(mol).astype(np.float64)

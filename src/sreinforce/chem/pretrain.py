@@ -47,6 +47,16 @@ def split(items: list, holdout: float, seed: int) -> tuple[list, list]:
             [x for i, x in enumerate(items) if i in hold])
 
 
+def _augmenter(smiles: list[str], max_length: int, randomize: bool, seed: int):
+    """``batch -> batch``: randomised SMILES from their own seeded stream, or the identity."""
+    if not randomize:
+        return lambda batch: batch
+    from sreinforce.chem.molecules import RandomSmiles
+
+    rewrite, rng = RandomSmiles(smiles, max_length), random.Random(f"randomize-{seed}")
+    return lambda batch: rewrite(batch, rng)
+
+
 def validity(model: StackGRU, n: int, seed: int) -> float:
     from sreinforce.chem.molecules import is_valid
 
@@ -57,16 +67,20 @@ def validity(model: StackGRU, n: int, seed: int) -> float:
 def pretrain_generator(corpus: list[str], out: Path, config: GeneratorConfig | None = None,
                        steps: int = 12000, minutes: float | None = None, batch: int = 128,
                        lr: float = 2e-3, seed: int = 0, eval_every: int = 500,
-                       stop_after: int | None = None, log: Log = print) -> dict:
+                       stop_after: int | None = None, randomize: bool = False,
+                       log: Log = print) -> dict:
     """Adam with cosine decay to lr/20 over ``steps``; writes out/generator.pt + .json.
 
     ``stop_after`` ends training at that step with the schedule still laid out over ``steps``:
     it replays a run that ``minutes`` cut short (both are recorded in generator.json).
+    ``randomize``: every training SMILES is rewritten from a random atom order each time it
+    is drawn (Arus-Pous et al. 2019); the held-out NLL stays on the strings as given.
     """
     torch.manual_seed(seed)
     rng = random.Random(seed)
     train, held = split(corpus, 0.02, seed)
     model = StackGRU(config)
+    augment = _augmenter(train, model.config.max_length, randomize, seed)
     opt = torch.optim.Adam(model.parameters(), lr=lr)
     sched = torch.optim.lr_scheduler.LambdaLR(
         opt, lambda s: 0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * min(s, steps) / steps)))
@@ -92,7 +106,7 @@ def pretrain_generator(corpus: list[str], out: Path, config: GeneratorConfig | N
             break
         if not queue:
             queue = length_batches(train, batch, rng)
-        ids, mask = (torch.from_numpy(a) for a in pad_batch(queue.pop()))
+        ids, mask = (torch.from_numpy(a) for a in pad_batch(augment(queue.pop())))
         loss = model.nll(ids, mask)
         opt.zero_grad()
         loss.backward()
@@ -105,7 +119,7 @@ def pretrain_generator(corpus: list[str], out: Path, config: GeneratorConfig | N
             save_generator(model, out / "generator.pt", {"steps": step, "seed": seed})
     final = history[-1] if history and history[-1]["step"] == step else evaluate()
     meta = {"steps": step, "steps_planned": steps, "seed": seed, "batch": batch, "lr": lr,
-            "corpus_size": len(corpus), "train_size": len(train),
+            "randomize": randomize, "corpus_size": len(corpus), "train_size": len(train),
             "minutes": final["minutes"], "config": model.config.to_dict(), "history": history}
     save_generator(model, out / "generator.pt", {"steps": step, "seed": seed})
     write_json(out / "generator.json", meta)
@@ -115,13 +129,18 @@ def pretrain_generator(corpus: list[str], out: Path, config: GeneratorConfig | N
 def pretrain_predictor(smiles: list[str], labels: np.ndarray, out: Path,
                        config: PredictorConfig | None = None, epochs: int = 30,
                        minutes: float | None = None, batch: int = 128, lr: float = 2e-3,
-                       seed: int = 0, label_name: str = "crippen", log: Log = print) -> dict:
+                       seed: int = 0, label_name: str = "crippen", randomize: bool = False,
+                       log: Log = print) -> dict:
     """MSE regression on a 90/10 split, Adam with cosine decay to lr/20 over ``epochs``;
-    the held-out R2 and RMSE are recorded after every epoch."""
+    the held-out R2 and RMSE are recorded after every epoch (and, with ``randomize``, which
+    trains on randomised SMILES as the generator does, the R2 on randomised held-out strings)."""
     torch.manual_seed(seed)
     rng = random.Random(seed)
     pairs = list(zip(smiles, labels.tolist(), strict=True))
     train, held = split(pairs, 0.1, seed)
+    augment = _augmenter([s for s, _ in train], 100, randomize, seed)
+    held_random = (_augmenter([s for s, _ in held], 100, True, seed + 1)([s for s, _ in held])
+                   if randomize else None)
     mean, std = float(np.mean([y for _, y in train])), float(np.std([y for _, y in train]))
     model = LogPPredictor(config, mean=mean, std=std)
     opt = torch.optim.Adam(model.parameters(), lr=lr)
@@ -140,7 +159,7 @@ def pretrain_predictor(smiles: list[str], labels: np.ndarray, out: Path,
         label_of = dict(train)
         for chunk in by_len:
             y = torch.tensor([(label_of[s] - mean) / std for s in chunk])
-            loss = torch.mean((model.normalised(chunk) - y) ** 2)
+            loss = torch.mean((model.normalised(augment(chunk)) - y) ** 2)
             opt.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(model.parameters(), 1.0)
@@ -150,10 +169,16 @@ def pretrain_predictor(smiles: list[str], labels: np.ndarray, out: Path,
         pred = model.predict([s for s, _ in held])
         rmse = float(np.sqrt(np.mean((pred - held_y) ** 2)))
         r2 = r2_score(held_y, pred)
-        history.append({"epoch": epoch, "minutes": (time.time() - start) / 60,
-                        "held_rmse": rmse, "held_r2": r2})
-        log(f"predictor epoch {epoch}: held-out RMSE {rmse:.3f}, R2 {r2:.3f}")
+        row = {"epoch": epoch, "minutes": (time.time() - start) / 60,
+               "held_rmse": rmse, "held_r2": r2}
+        if held_random is not None:
+            row["held_r2_randomized"] = r2_score(held_y, model.predict(held_random))
+        history.append(row)
+        log(f"predictor epoch {epoch}: held-out RMSE {rmse:.3f}, R2 {r2:.3f}"
+            + (f", R2 on randomised SMILES {row['held_r2_randomized']:.3f}"
+               if held_random is not None else ""))
     meta = {"labels": label_name, "epochs": len(history), "epochs_planned": epochs,
+            "randomize": randomize,
             "schedule": "cosine to lr/20", "lr": lr, "seed": seed, "n": len(pairs),
             "held_rmse": history[-1]["held_rmse"], "held_r2": history[-1]["held_r2"],
             "config": model.config.to_dict(), "history": history}
