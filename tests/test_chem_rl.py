@@ -169,6 +169,43 @@ def test_kl_penalty_is_zero_at_the_prior_and_pulls_back_to_it():
     assert stats["kl_prior"] < start / 2 and kl(model) < start / 2
 
 
+def test_kl_in_the_reward_is_the_sequence_log_ratio_and_vanishes_at_the_prior():
+    import copy
+
+    from sreinforce.chem.train import policy_step
+    from sreinforce.chem.vocab import pad_ids
+
+    torch.manual_seed(1)
+    prior = StackGRU(TINY)
+    seqs = [np.array([0, INDEX["C"], INDEX["C"], 1]), np.array([0, INDEX["O"], 1])]
+    batch = {"seqs": seqs, "rewards": np.array([11.0, 1.0]), "behavior_logp": [None, None]}
+
+    def stepped(model, **kw):
+        model = copy.deepcopy(model)
+        config = ReleaseConfig(lr=1e-2, baseline="mean", **kw)
+        stats = policy_step(model, torch.optim.Adam(model.parameters(), lr=1e-2), batch,
+                            config, use_is=False, prior=prior)
+        return model, stats
+
+    def same(a, b):
+        return all(torch.equal(x, y) for x, y in zip(a.parameters(), b.parameters()))
+
+    # at the prior the log-ratio is 0: the same update as without the KL
+    plain, _ = stepped(prior)
+    at_prior, stats = stepped(prior, kl_coef=0.5, kl_reward=True)
+    assert same(plain, at_prior) and stats["kl_prior"] == pytest.approx(0.0, abs=1e-6)
+    moved = copy.deepcopy(prior)
+    with torch.no_grad():
+        for p in moved.parameters():
+            p.add_(0.3 * torch.randn_like(p))
+    ids, mask = (torch.from_numpy(a) for a in pad_ids(seqs))
+    with torch.no_grad():
+        ratio = (moved.token_logp(ids, mask) - prior.token_logp(ids, mask)).sum(1)
+    _, stats = stepped(moved, kl_coef=0.5, kl_reward=True)
+    assert stats["kl_prior"] == pytest.approx(float(ratio.mean()), rel=1e-5)
+    assert not same(stepped(moved, kl_coef=0.5, kl_reward=True)[0], stepped(moved)[0])
+
+
 def test_repeat_limit_pays_the_in_range_reward_a_limited_number_of_times():
     """Memory: RDKit-canonical duplicates share one count; out-of-range and invalid untouched."""
     from sreinforce.chem.molecules import crippen_logp

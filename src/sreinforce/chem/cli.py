@@ -169,6 +169,10 @@ def add_commands(sub) -> None:
     p.add_argument("--kl-coef", type=float, default=None,
                    help="weight of a per-token KL penalty to the pretrained generator "
                         "(not in ReLeaSE; default 0 = off)")
+    p.add_argument("--kl-reward", action="store_true", default=None,
+                   help="--kl-coef weighs the sequence's log-ratio to the pretrained generator "
+                        "in its reward (Sequence Tutor's KL-regularised objective) instead of a "
+                        "per-token penalty in the loss")
     p.add_argument("--repeat-limit", type=int, default=None,
                    help="a molecule earns the in-range reward for its first N samples only, "
                         "later ones earn the out-of-range reward (memory-assisted RL; "

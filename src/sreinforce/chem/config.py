@@ -44,6 +44,11 @@ class ReleaseConfig:
     over the step's sampled prefixes, pi_prior = the pretrained generator, frozen (not in
     ReLeaSE or the paper; 0 = off). It keeps the fine-tuned generator's size and diversity
     near the prior's while the reward moves it."""
+    kl_reward: bool = False
+    """Where ``kl_coef`` enters: False, the per-token penalty above; True, the sequence's
+    reward, R_b - beta * sum_t log(pi_theta(x_t) / pi_prior(x_t)) on its sampled tokens, before
+    the baseline (Jaques et al. 2017's Sequence Tutor, the KL-regularised objective whose
+    optimum is pi_prior * exp(R / beta) / Z)."""
     repeat_limit: int = 0
     """Memory of the fine-tuning (not in ReLeaSE or the paper; 0 = off): a molecule (canonical
     SMILES) earns reward_in for its first ``repeat_limit`` in-range samples in policy steps;
@@ -152,6 +157,8 @@ class ReleaseConfig:
             raise UserError(f"gamma must be in (0, 1], got {self.gamma}")
         if not (self.kl_coef >= 0 and math.isfinite(self.kl_coef)):
             raise UserError(f"kl_coef must be >= 0, got {self.kl_coef}")
+        if self.kl_reward and not self.kl_coef > 0:
+            raise UserError("kl_reward weighs the KL by kl_coef: set --kl-coef > 0 with it")
         if not (self.lr > 0 and math.isfinite(self.lr)):
             raise UserError(f"lr must be > 0, got {self.lr}")
         if self.algo == "s-release" and first_fit_iteration(self) is None:

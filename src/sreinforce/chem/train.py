@@ -95,17 +95,26 @@ def policy_step(model: StackGRU, opt: torch.optim.Optimizer, batch: dict[str, An
                 config: ReleaseConfig, use_is: bool, prior: StackGRU | None = None
                 ) -> dict[str, float]:
     """One policy-gradient step: L = -(1/B) sum_b sum_t w_bt log pi_theta (or its IS form),
-    plus ``kl_coef`` times the batch's KL to ``prior`` when one is given."""
+    plus ``kl_coef`` times the batch's KL to ``prior`` when one is given (or, with
+    ``kl_reward``, minus kl_coef times each sequence's log-ratio to the prior in its reward)."""
     ids, mask = pad_ids(batch["seqs"])
     ids_t, mask_t = torch.from_numpy(ids), torch.from_numpy(mask)
     logp, full_logp = model.token_logp(ids_t, mask_t, full=True)
     tmask = mask[:, 1:]
     rewards = batch["rewards"]
+    stats: dict[str, float] = {}
+    use_prior = prior is not None and config.kl_coef > 0
+    if use_prior and config.kl_reward:
+        with torch.no_grad():
+            prior_lp = F.log_softmax(prior(ids_t), dim=-1).gather(
+                -1, ids_t[:, 1:, None])[..., 0]
+            seq_kl = ((logp.detach() - prior_lp) * torch.from_numpy(tmask)).sum(1).double()
+        rewards = rewards - config.kl_coef * seq_kl.numpy()
+        stats["kl_prior"] = float(seq_kl.mean())
     if config.baseline == "mean":
         rewards = rewards - rewards.mean()
     w = torch.from_numpy(discounted_weights(rewards, tmask, config.gamma)).float()
     B = len(batch["seqs"])
-    stats: dict[str, float] = {}
     if use_is:
         sel = torch.from_numpy(tmask)
         behavior = torch.from_numpy(np.concatenate(batch["behavior_logp"])).float()
@@ -113,7 +122,7 @@ def policy_step(model: StackGRU, opt: torch.optim.Optimizer, batch: dict[str, An
         loss = loss / B
     else:
         loss = -(logp * w).sum() / B
-    if prior is not None and config.kl_coef > 0:
+    if use_prior and not config.kl_reward:
         kl = prior_kl(full_logp, prior, ids_t, torch.from_numpy(tmask)) / B
         loss = loss + config.kl_coef * kl
         stats["kl_prior"] = float(kl.detach())
