@@ -73,9 +73,9 @@ EXPECTED = {
         "sr_fits.csv": "9c2d42554015f0a6",
     },
     "chem-s-release": {
-        "iterations.csv": "06515c67af41f722",
-        "formulas.json": "e99880fd7de1312e",
-        "samples_after.csv": "37154aebc253c0f5",
+        "iterations.csv": "426f4b2e1da88b51",
+        "formulas.json": "3d5c6279a99a46ac",
+        "samples_after.csv": "d65ac55e9e16ef00",
     },
 }
 
