@@ -246,6 +246,24 @@ def test_anneal_lr_steps_down_linearly_over_the_policy_steps():
     assert step_lr(ReleaseConfig(lr=1e-3), 50, 15) == 1e-3
 
 
+def test_similarity_bucket_pays_a_family_of_similar_molecules_a_limited_number_of_times():
+    from sreinforce.chem.molecules import crippen_logp
+    from sreinforce.chem.reward import RepeatLimited, logp_reward
+
+    config = ReleaseConfig(similarity_bucket=2, similarity_threshold=0.5)
+    predict = lambda smiles: np.array([crippen_logp(s) for s in smiles])  # noqa: E731
+    limited = RepeatLimited(logp_reward(predict, config), config)
+    # three esters of one family (Tanimoto >= 0.5 to the first), then an unrelated amine:
+    # the family's third sample earns reward_out, the amine opens its own bucket
+    family = ["CCCCOC(=O)C=CC(=O)OCCCC", "CCCCCOC(=O)C=CC(=O)OCCCC", "CCCCOC(=O)C=CC(=O)OCCC"]
+    r = limited(family + ["Cc1ccc(N)cc1Cl"])
+    assert list(r) == [11.0, 11.0, 1.0, 11.0] and limited.penalised == 1
+    assert limited.index_counts == [3, 1]
+    assert list(limited(["CCO"])) == [1.0]  # out of range: no bucket, nothing changes
+    with pytest.raises(Exception, match="similarity_threshold must be in"):
+        ReleaseConfig(similarity_threshold=0).validate()
+
+
 def test_scaffold_bucket_pays_the_in_range_reward_while_the_bucket_is_not_full():
     """Diversity filter: benzene-scaffold molecules share a bucket of 2 paid samples."""
     from sreinforce.chem.molecules import crippen_logp

@@ -181,6 +181,13 @@ def add_commands(sub) -> None:
                    help="diversity filter (REINVENT): an in-range molecule earns the in-range "
                         "reward while its Bemis-Murcko scaffold has fewer than N paid samples "
                         "(default 0 = off)")
+    p.add_argument("--similarity-bucket", type=int, default=None,
+                   help="memory (Blaschke et al. 2020, compound similarity): an in-range "
+                        "molecule earns the in-range reward while its bucket of similar "
+                        "molecules holds at most N samples (default 0 = off)")
+    p.add_argument("--similarity-threshold", type=float, default=None,
+                   help="Tanimoto (Morgan radius 2) at which a molecule joins a bucket "
+                        "(default 0.6)")
     p.add_argument("--state", choices=("grammar", "fingerprint", "grammar+fingerprint"),
                    default=None, help="S-ReLeaSE: the state the formulas see (default grammar)")
     p.add_argument("--sr-molecules", type=int, default=None,

@@ -60,6 +60,15 @@ class ReleaseConfig:
     molecule earns reward_in only while its Bemis-Murcko scaffold's bucket holds fewer than
     ``scaffold_bucket`` paid samples, reward_out after (Blaschke et al. 2020; REINVENT 4's
     IdenticalMurckoScaffold filter). Monitoring and the final evaluation use the plain reward."""
+    similarity_bucket: int = 0
+    """Memory with compound-similarity buckets (Blaschke et al. 2020's CompoundSimilarity; not
+    in ReLeaSE or the paper; 0 = off): an in-range molecule joins the first bucket whose index
+    molecule has Morgan (radius 2, 1024 bits) Tanimoto >= ``similarity_threshold`` to it, or
+    opens a bucket as its index; it earns reward_in while its bucket holds at most
+    ``similarity_bucket`` in-range samples, reward_out after. Monitoring and the final
+    evaluation use the plain reward."""
+    similarity_threshold: float = 0.6
+    """Tanimoto threshold of ``similarity_bucket`` (Blaschke et al.'s 0.6)."""
     anneal_lr: bool = False
     """Decay the learning rate linearly from lr to 0 over the n_iterations x n_policy steps,
     lr_k = lr (1 - (k-1)/K) at step k (not in ReLeaSE or the paper; as the control tasks'
@@ -140,7 +149,7 @@ class ReleaseConfig:
             raise UserError(f"algo must be release or s-release, got '{self.algo}'")
         if self.predictor not in ("crippen", "experimental"):
             raise UserError(f"predictor must be crippen or experimental, got '{self.predictor}'")
-        for name in ("repeat_limit", "scaffold_bucket", "final_fits"):
+        for name in ("repeat_limit", "scaffold_bucket", "similarity_bucket", "final_fits"):
             if getattr(self, name) < 0:
                 raise UserError(f"{name} must be >= 0 (0 = off), got {getattr(self, name)}")
         for name in ("n_iterations", "n_policy", "n_policy_replay", "n_to_generate", "eval_n",
@@ -157,6 +166,9 @@ class ReleaseConfig:
             raise UserError(f"gamma must be in (0, 1], got {self.gamma}")
         if not (self.kl_coef >= 0 and math.isfinite(self.kl_coef)):
             raise UserError(f"kl_coef must be >= 0, got {self.kl_coef}")
+        if not 0 < self.similarity_threshold <= 1:
+            raise UserError(f"similarity_threshold must be in (0, 1], got "
+                            f"{self.similarity_threshold}")
         if self.kl_reward and not self.kl_coef > 0:
             raise UserError("kl_reward weighs the KL by kl_coef: set --kl-coef > 0 with it")
         if not (self.lr > 0 and math.isfinite(self.lr)):

@@ -62,6 +62,12 @@ class RandomSmiles:
         return out
 
 
+def bit_fingerprint(smiles: str):
+    """The same fingerprint as an RDKit bit vector (for DataStructs' Tanimoto), or None."""
+    mol = parse(smiles)
+    return None if mol is None else _FPGEN.GetFingerprint(mol)
+
+
 def fingerprint_of(mol) -> np.ndarray:
     """1024-bit Morgan fingerprint (radius 2) of an RDKit molecule as float64 0/1."""
     return _FPGEN.GetFingerprintAsNumPy(mol).astype(np.float64)

@@ -34,14 +34,36 @@ class RepeatLimited:
     Buckets, counted in call order over the in-range samples: identical molecules (RDKit
     canonical SMILES, or the string itself when RDKit cannot parse it; limit ``repeat_limit``)
     and, REINVENT's diversity filter, identical Bemis-Murcko scaffolds (limit
-    ``scaffold_bucket``; acyclic molecules share the empty scaffold). A limit of 0 is off.
+    ``scaffold_bucket``; acyclic molecules share the empty scaffold) and, Blaschke et al.'s
+    compound-similarity memory, the first bucket whose index molecule is at Tanimoto >=
+    ``similarity_threshold`` (limit ``similarity_bucket``). A limit of 0 is off.
     ``penalised`` counts the samples paid reward_out by either memory."""
 
     def __init__(self, reward_fn: RewardFn, config: ReleaseConfig) -> None:
         self.reward_fn, self.config = reward_fn, config
         self.counts: dict[str, int] = {}
         self.scaffolds: dict[str, int] = {}
+        self.index_fps: list = []
+        self.index_counts: list[int] = []
         self.penalised = 0
+
+    def _similar_bucket(self, smiles: str) -> int:
+        """Count of the similarity bucket ``smiles`` joins, itself included."""
+        from sreinforce.chem._rdkit import DataStructs
+        from sreinforce.chem.molecules import bit_fingerprint
+
+        fp = bit_fingerprint(smiles)
+        if fp is not None and self.index_fps:
+            sims = DataStructs.BulkTanimotoSimilarity(fp, self.index_fps)
+            hit = next((j for j, v in enumerate(sims)
+                        if v >= self.config.similarity_threshold), None)
+            if hit is not None:
+                self.index_counts[hit] += 1
+                return self.index_counts[hit]
+        if fp is not None:
+            self.index_fps.append(fp)
+            self.index_counts.append(1)
+        return 1
 
     def __call__(self, smiles: list[str]) -> np.ndarray:
         from sreinforce.chem.metrics import scaffold
@@ -59,6 +81,8 @@ class RepeatLimited:
                 bucket = scaffold(key)
                 self.scaffolds[bucket] = self.scaffolds.get(bucket, 0) + 1
                 paid = self.scaffolds[bucket] <= c.scaffold_bucket
+            if c.similarity_bucket and paid:
+                paid = self._similar_bucket(key) <= c.similarity_bucket
             if not paid:
                 r[i] = c.reward_out
                 self.penalised += 1

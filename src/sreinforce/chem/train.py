@@ -206,7 +206,8 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
     dist, fit_bounds = distiller(config) if s_release else (None, None)
     rows, start = [], time.time()
     policy_reward_fn = (RepeatLimited(reward_fn, config)
-                        if config.repeat_limit or config.scaffold_bucket else reward_fn)
+                        if config.repeat_limit or config.scaffold_bucket
+                        or config.similarity_bucket else reward_fn)
     csv = CsvLog(out / "iterations.csv", ITERATION_COLUMNS) if out else None
     try:
         for it in range(1, config.n_iterations + 1):
