@@ -188,7 +188,7 @@ def test_kl_in_the_reward_is_the_sequence_log_ratio_and_vanishes_at_the_prior():
         return model, stats
 
     def same(a, b):
-        return all(torch.equal(x, y) for x, y in zip(a.parameters(), b.parameters()))
+        return all(torch.equal(x, y) for x, y in zip(a.parameters(), b.parameters(), strict=True))
 
     # at the prior the log-ratio is 0: the same update as without the KL
     plain, _ = stepped(prior)
