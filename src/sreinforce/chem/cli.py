@@ -87,6 +87,23 @@ def scaled_schedule(config, given: set[str]):
                     "--sr-every/--is-start to choose")
 
 
+#: The fine-tuning's memories (reward.RepeatLimited), all off by default: flag, type, help.
+_MEMORY_FLAGS = (
+    ("--repeat-limit", int,
+     "a molecule earns the in-range reward for its first N samples only, later ones earn the "
+     "out-of-range reward (memory-assisted RL; default 0 = off)"),
+    ("--scaffold-bucket", int,
+     "diversity filter (REINVENT): an in-range molecule earns the in-range reward while its "
+     "Bemis-Murcko scaffold has fewer than N paid samples (default 0 = off)"),
+    ("--similarity-bucket", int,
+     "memory (Blaschke et al. 2020, compound similarity): an in-range molecule earns the "
+     "in-range reward while its bucket of similar molecules holds at most N samples "
+     "(default 0 = off)"),
+    ("--similarity-threshold", float,
+     "Tanimoto (Morgan radius 2) at which a molecule joins a bucket (default 0.6)"),
+)
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     _threads()
     from sreinforce.chem.config import ReleaseConfig
@@ -173,21 +190,8 @@ def add_commands(sub) -> None:
                    help="--kl-coef weighs the sequence's log-ratio to the pretrained generator "
                         "in its reward (Sequence Tutor's KL-regularised objective) instead of a "
                         "per-token penalty in the loss")
-    p.add_argument("--repeat-limit", type=int, default=None,
-                   help="a molecule earns the in-range reward for its first N samples only, "
-                        "later ones earn the out-of-range reward (memory-assisted RL; "
-                        "default 0 = off)")
-    p.add_argument("--scaffold-bucket", type=int, default=None,
-                   help="diversity filter (REINVENT): an in-range molecule earns the in-range "
-                        "reward while its Bemis-Murcko scaffold has fewer than N paid samples "
-                        "(default 0 = off)")
-    p.add_argument("--similarity-bucket", type=int, default=None,
-                   help="memory (Blaschke et al. 2020, compound similarity): an in-range "
-                        "molecule earns the in-range reward while its bucket of similar "
-                        "molecules holds at most N samples (default 0 = off)")
-    p.add_argument("--similarity-threshold", type=float, default=None,
-                   help="Tanimoto (Morgan radius 2) at which a molecule joins a bucket "
-                        "(default 0.6)")
+    for flag, kind, text in _MEMORY_FLAGS:
+        p.add_argument(flag, type=kind, default=None, help=text)
     p.add_argument("--state", choices=("grammar", "fingerprint", "grammar+fingerprint"),
                    default=None, help="S-ReLeaSE: the state the formulas see (default grammar)")
     p.add_argument("--sr-molecules", type=int, default=None,
