@@ -97,6 +97,39 @@ def test_tuning_other_candidates_keeps_the_best_tuned_set_on_validation():
     assert rep2["evaluations"] == sum(c["evaluations"] for c in rep2["candidates"])
 
 
+def test_term_library_is_built_from_the_function_set_without_repeats():
+    from sreinforce.imitation.refine import grow, term_library
+
+    names = ["s0", "s1"]
+    text = [str(Expression(t, names)) for t in term_library(("add", "mul", "div", "sqrt"), 2)]
+    assert text[:4] == ["s0", "s1", "sqrt(s0)", "sqrt(s1)"]
+    assert len(text) == len(set(text)) == 17 and "s1/sqrt(s1)" in text
+    assert [str(Expression(t, names)) for t in term_library(("add", "neg"), 2)] == ["s0", "s1"]
+    base = Expression(Call("add", (Const(0.3), Call("mul", (Const(2.0), Var(1))))), names)
+    X = np.random.default_rng(0).normal(size=(50, 2))
+    for t in term_library(("mul", "div", "sqrt"), 2):  # c = 0: the same values
+        np.testing.assert_array_equal(grow(base, t).evaluate(X), base.evaluate(X))
+
+
+def test_refinement_finds_the_term_a_cartpole_formula_lacks():
+    from sreinforce.imitation.refine import refine_formulas
+
+    env = make_env("CartPole-v1")
+    names, make, _ = policy_factory(_teacher(), "protected")
+    angle_only = [Expression(Call("sub", (Const(0.5), Call("mul", (Const(10.0), Var(2))))), S)]
+    val, tune = [50_000 + i for i in range(5)], list(range(100, 105))
+    assert returns(env, make(angle_only), val).mean() < 50
+    X = np.random.default_rng(0).normal(0.0, [1.0, 1.0, 0.1, 1.0], (200, 4))
+    cfg = DistillConfig(functions=("add", "mul"), refine_terms=4, refine_evaluations=20,
+                        tune_sigma=0.3)
+    out, report, v = refine_formulas(angle_only, make, env, X, tune, val, cfg)
+    by_term = {r["term"]: r["validation"] for r in report["terms"]}
+    assert list(by_term) == ["s0", "s1", "s2", "s3"]
+    assert by_term["s3"] == v == 500.0 > max(by_term["s0"], by_term["s2"])  # theta_dot
+    assert v == returns(env, make(out), val).mean()
+    assert "s3" in str(out[0]) and report["evaluations"] == 80
+
+
 def test_evaluate_policy_of_sb3_accepts_a_symbolic_policy():
     from stable_baselines3.common.evaluation import evaluate_policy
     from stable_baselines3.common.monitor import Monitor
@@ -173,12 +206,16 @@ def test_cli_distils_an_sb3_teacher_end_to_end(sb3_cartpole, tmp_path, capsys):
             "--out", str(out), "--rounds", "1", "--episodes", "2", "--population", "60",
             "--generations", "3", "--max-length", "15", "--candidates", "4",
             "--select-episodes", "2", "--val-episodes", "3", "--tune-evaluations", "6",
-            "--tune-episodes", "2", "--env-names"]
+            "--tune-episodes", "2", "--env-names", "--refine-terms", "2",
+            "--refine-evaluations", "2"]
     assert main(args) == 0
     policy = SymbolicPolicy.from_json(json.loads((out / "policy.json").read_text()))
     report = json.loads((out / "report.json").read_text())
-    t = report["tuning"]  # the printed validation return is the written formula's
-    final = t["validation_after"] if t["kept"] else report["validation_return"]
+    t, r = report["tuning"], report["refine"]  # the printed return is the written formula's
+    final = report["final_validation_return"]
+    assert final == max(t["validation_after"] if t["kept"] else report["validation_return"],
+                        r["validation"] if r["kept"] else -np.inf)
+    assert [row["term"] for row in r["terms"]] == ["s0", "s1"]
     assert f"validation return {final:.1f} (teacher" in capsys.readouterr().out
     assert final == pytest.approx(returns(make_env("CartPole-v1"), policy,
                                           range(50_000, 50_003)).mean())
@@ -215,6 +252,16 @@ def test_bad_teachers_get_one_line_and_exit_2(sb3_cartpole, tmp_path, capsys, te
     assert main(args + (["--env", env] if env else [])) == 2
     err = capsys.readouterr().err
     assert err.startswith("sreinforce: ") and err.count("\n") == 1 and message in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_bad_refine_flags_get_one_line_and_exit_2(sb3_cartpole, tmp_path, capsys):
+    d, _, _ = sb3_cartpole
+    args = ["distill", "--teacher", f"sb3:ppo:{d / 'model.zip'}", "--env", "CartPole-v1",
+            "--out", str(tmp_path / "o"), "--refine-terms", "-1"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("sreinforce: ") and err.count("\n") == 1 and "refine_terms" in err
     assert not (tmp_path / "o").exists()
 
 

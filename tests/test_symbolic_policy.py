@@ -89,3 +89,20 @@ def test_symbolic_policy_runs_without_torch():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
     assert r.returncode == 0, r.stderr
     assert r.stdout.split() == ["0", "0.52"]
+
+
+@pytest.mark.parametrize("formulas", [["s0 / s1", "0.5 - s1"], ["log(s0)", "s1", "s0", "sqrt(s1)"]])
+def test_box_greedy_in_plain_floats_equals_the_array_rule_bit_for_bit(formulas):
+    # means only and mean/sigma pairs; a mean that is not finite takes the bounds' centre
+    # (0 where a bound is infinite): `gaussian`'s rule on the same scalar formula values
+    m = 2
+    space = gym.spaces.Box(np.array([-1.0, -np.inf]), np.array([3.0, 2.0]), dtype=np.float64)
+    for semantics in ("protected", "dsp"):
+        pol = SymbolicPolicy.from_formulas(formulas, space, n_features=2, semantics=semantics)
+        obs = np.random.default_rng(0).normal(size=(300, 2)) * [1.0, 1e-3]
+        obs[:5] = [[0, 0], [-1, 0], [np.nan, 1], [np.inf, -np.inf], [2, 1e-300]]
+        batch = np.array([pol._gaussian_from_raw(pol._one(o))[0][0] for o in obs])
+        one = np.array([pol.greedy(o) for o in obs])
+        assert one.shape == (300, m) and one.dtype == np.float64
+        np.testing.assert_array_equal(one, batch)
+        assert one[2, 0] == (1.0 if semantics == "protected" else 0.0)  # NaN: centre; DSP: 0

@@ -20,6 +20,7 @@ import numpy as np
 from sreinforce.errors import UserError
 from sreinforce.imitation.dagger import VAL_SEED_BASE, run_dagger
 from sreinforce.imitation.names import observation_names, renamed
+from sreinforce.imitation.refine import refine_formulas
 from sreinforce.imitation.select import returns
 from sreinforce.imitation.teachers import Teacher, load_teacher, teacher_from_agent
 from sreinforce.imitation.tune import tune_constants
@@ -74,6 +75,15 @@ class DistillConfig:
     """Formula sets whose constants are tuned: the chosen formulas and, beyond the first, the
     kept round's other candidates by selection return (each replacing its output's chosen
     formula); the set with the best validation return after tuning is kept."""
+    refine_terms: int = 0
+    """Refinement by return (`refine`): library terms tried as one more term of each output of
+    the chosen formulas, constants tuned by CMA-ES; the best grown set replaces the formulas if
+    its validation return is higher (0: no refinement)."""
+    refine_evaluations: int = 30
+    """CMA-ES evaluations per grown set."""
+    refine_restarts: int = 3
+    """CMA-ES runs of ``tune_evaluations`` each from the best grown set (the best on
+    validation is kept)."""
     target: str = "probs"
     """Discrete teachers: fit the probabilities ('probs', K-1 formulas and the remainder) or
     the logits relative to the last action ('logits', pi = softmax(f, 0)). Box teachers:
@@ -106,6 +116,9 @@ class DistillConfig:
                   (self.select_episodes >= 1 and self.val_episodes >= 1,
                    "select_episodes and val_episodes must be >= 1"),
                   (self.tolerance >= 0, "tolerance must be >= 0"),
+                  (self.refine_terms >= 0 and self.refine_evaluations >= 1
+                   and self.refine_restarts >= 0, "refine_terms and refine_restarts must be "
+                   ">= 0 and refine_evaluations >= 1"),
                   (self.tune_evaluations >= 0 and self.tune_episodes >= 1,
                    "tune_evaluations must be >= 0 and tune_episodes >= 1"),
                   (self.target in ("probs", "logits", "unclipped"),
@@ -199,6 +212,18 @@ def distill_teacher(teacher: Teacher | str, env_id: str | None = None,
             f"{tuning['return_after']:.1f}, validation {result['validation_return']:.1f} -> "
             f"{val_after:.1f} ({'kept' if tuning['kept'] else 'not kept'}), "
             f"{tuning['seconds']:.0f}s")
+    final_val = tuning["validation_after"] if tuning and tuning["kept"] else \
+        result["validation_return"]
+    refining: dict[str, Any] | None = None
+    if cfg.refine_terms > 0:
+        tune_seeds = [TUNE_SEED_BASE + i for i in range(cfg.tune_episodes)]
+        refined, refining, val_refined = refine_formulas(
+            result["exprs"], make, env, result["data"].X, tune_seeds, val_seeds, cfg, log)
+        refining.update(validation_before=final_val, kept=val_refined > final_val)
+        if refining["kept"]:
+            exprs, final_val = refined, val_refined
+        log(f"refine: validation {refining['validation_before']:.2f} -> {val_refined:.2f} "
+            f"({'kept' if refining['kept'] else 'not kept'})")
     policy = make(exprs)
     if cfg.env_names:
         policy = renamed(policy, var_names)
@@ -209,7 +234,8 @@ def distill_teacher(teacher: Teacher | str, env_id: str | None = None,
                                             "seeds": [val_seeds[0], val_seeds[-1]]},
               "best_round": result["best_round"],
               "validation_return": result["validation_return"],
-              "rounds": result["history"], "tuning": tuning,
+              "rounds": result["history"], "tuning": tuning, "refine": refining,
+              "final_validation_return": final_val,
               "formulas": [str(e) for e in policy.expressions.values()],
               "nodes": [e.complexity for e in policy.expressions.values()],
               "semantics": cfg.semantics, "seconds": time.perf_counter() - start}

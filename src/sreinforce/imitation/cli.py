@@ -26,6 +26,10 @@ _FLAGS = {  # DistillConfig field -> (type, help); the defaults are DistillConfi
     "tune_sigma": (float, "CMA-ES step relative to max(|constant|, 0.1)"),
     "tune_candidates": (int, "tune the chosen formulas and the K-1 best other candidates of "
                         "the kept round; keep the best on validation"),
+    "refine_terms": (int, "try this many library terms as one more term per output, "
+                     "constants tuned on return; keep the best on validation (0: off)"),
+    "refine_evaluations": (int, "CMA-ES evaluations per term tried"),
+    "refine_restarts": (int, "CMA-ES runs of --tune-evaluations from the best term's set"),
     "seed": (int, "seed of the GP fits"),
 }
 
@@ -91,9 +95,7 @@ def run(args: argparse.Namespace) -> int:
     policy, report = distill_teacher(teacher, config=config, log=print)
     write_outputs(out, policy, report)
     print(policy)
-    tuning = report["tuning"]
-    final = tuning["validation_after"] if tuning and tuning["kept"] else \
-        report["validation_return"]  # the printed formula's: after tuning where it was kept
+    final = report["final_validation_return"]  # the printed formula's
     print(f"validation return {final:.1f} (teacher "
           f"{report['teacher_validation_return']['mean']:.1f}), nodes {report['nodes']}, "
           f"{report['seconds']:.0f}s")

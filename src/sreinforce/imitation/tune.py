@@ -54,8 +54,11 @@ def with_constants(exprs: list[Expression], values: Sequence[float]) -> list[Exp
 
 def tune_constants(exprs: list[Expression], make_policy: MakePolicy, env: gym.Env,
                    seeds: Sequence[int], evaluations: int = 60, sigma: float = 0.1,
-                   seed: int = 0) -> tuple[list[Expression], dict[str, Any]]:
-    """(best formulas found, report with the return before/after on ``seeds``)."""
+                   seed: int = 0, scale: Sequence[float] | None = None
+                   ) -> tuple[list[Expression], dict[str, Any]]:
+    """(best formulas found, report with the return before/after on ``seeds``). ``scale``
+    replaces the per-constant step sigma x max(|c0|, 0.1) where given (`refine` sets the step
+    of a coefficient that starts at 0)."""
     import cma
 
     start = time.perf_counter()
@@ -66,7 +69,8 @@ def tune_constants(exprs: list[Expression], make_policy: MakePolicy, env: gym.En
     if len(c0) == 0 or evaluations <= 0:
         return exprs, {**report, "return_after": before, "evaluations": 0,
                        "seconds": time.perf_counter() - start}
-    scale = sigma * np.maximum(np.abs(c0), 0.1)
+    steps = sigma * np.maximum(np.abs(c0), 0.1) if scale is None else \
+        np.asarray(scale, dtype=np.float64)
     best_values, best_return = c0, before
     dims = max(2, len(c0))  # CMA-ES needs two dimensions: one constant gets an unused second
     es = cma.CMAEvolutionStrategy(np.zeros(dims), 1.0, {
@@ -78,7 +82,7 @@ def tune_constants(exprs: list[Expression], make_policy: MakePolicy, env: gym.En
         for z in zs:
             if count >= evaluations:
                 break
-            values = c0 + scale * np.asarray(z)[: len(c0)]
+            values = c0 + steps * np.asarray(z)[: len(c0)]
             r = float(returns(env, make_policy(with_constants(exprs, values)), seeds).mean())
             count += 1
             fitness.append(-r)

@@ -210,6 +210,10 @@ class SymbolicPolicy:
         self._funcs = [e.evaluate for e in self.expressions.values()]
         self._scalars = [e.scalar() for e in self.expressions.values()]
         self._rng = np.random.default_rng(0)  # predict(deterministic=False) only
+        with np.errstate(invalid="ignore"):
+            centre = (self.low + self.high) / 2
+        self._centre = np.where(np.isfinite(centre), centre, 0.0).tolist()
+        """The greedy action where a mean is not finite (0 where a bound is infinite)."""
 
     # --- construction -------------------------------------------------------------------
     @classmethod
@@ -347,7 +351,10 @@ class SymbolicPolicy:
     def greedy(self, obs: np.ndarray) -> Any:
         if self.discrete:
             return int(np.argmax(self._probs_one(obs)))
-        return self._gaussian_from_raw(self._one(obs))[0][0]
+        raw = self._values(obs)  # `_gaussian`'s mean in plain floats, bit for bit
+        means = raw if len(raw) == self.n else raw[0::2]
+        return np.array([v if math.isfinite(v) else c
+                         for v, c in zip(means, self._centre, strict=True)])
 
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool = False) -> tuple[np.ndarray, None]:
