@@ -189,6 +189,10 @@ def run(env_id: str, variant: str = "") -> None:
 # validation episodes: validation 99.07 against 98.55 (30 episodes) for the reuse-final row;
 # the same with 200 x 20 evaluations overfitted (every tuned set below the untuned formula's
 # validation, 97.0: nothing kept).
+# Fifth round (MountainCar, 2026-12-18): the fourth round's teacher and settings without the
+# six tuned sets, with sqrt in the function set and refinement by return (--refine-terms 17,
+# all 17 terms of 2 inputs and sqrt; 30 CMA-ES evaluations each, then 3 runs of 120 from the
+# best): the s1/sqrt(s1) term, validation 99.16 against the fourth round's 99.07.
 CHOSEN = {"Pendulum-v1": "teacher=teachers/Pendulum-v1-s-ppo-seed0,rounds=10,beta=0.5,"
                          "population=3000,generations=40,target=unclipped,"
                          "functions=add+sub+mul+div,tune_evaluations=200,tune_episodes=50,"
@@ -200,9 +204,9 @@ CHOSEN = {"Pendulum-v1": "teacher=teachers/Pendulum-v1-s-ppo-seed0,rounds=10,bet
               "teacher=teachers/LunarLanderContinuous-v3-ppo-seed4,reuse=final",
           "MountainCarContinuous-v0":
               "teacher=teachers/MountainCarContinuous-v0-s-ppo-seed1,population=3000,"
-              "generations=40,target=unclipped,functions=add+sub+mul+div+min+max,seed=1,"
-              "tune_evaluations=120,tune_episodes=30,tune_sigma=0.3,tune_candidates=6,"
-              "val_episodes=100"}
+              "generations=40,target=unclipped,functions=add+sub+mul+div+min+max+sqrt,seed=1,"
+              "tune_evaluations=120,tune_episodes=30,tune_sigma=0.3,val_episodes=100,"
+              "refine_terms=17,refine_evaluations=30,refine_restarts=3"}
 
 
 def _stem(env_id: str, variant: str) -> str:
