@@ -127,3 +127,40 @@ def test_explicit_data_list_factory_and_history():
     assert all(h["rows"] == 30 and h["r2_median"] > 0.99 and len(h["formulas"]) == 2
                for h in d.history)
     assert isinstance(d.policy, list) and len(d.policy) == 2
+
+
+def test_select_hook_installs_its_choice_from_the_fronts():
+    calls, picked = [], []
+
+    def smallest(exprs, fronts, X, Y):
+        calls.append((sorted(exprs), [len(f) for f in fronts], X.shape, Y.shape))
+        picked.append({name: min(front, key=lambda e: e.complexity)
+                       for name, front in zip(exprs, fronts, strict=True)})
+        return picked[-1]
+
+    d = make(select=smallest)
+    drive(d, 5)
+    d.finish(5)
+    assert len(calls) == 1 and calls[0][0] == ["y0", "y1"] and calls[0][2:] == ((30, 2), (30, 2))
+    assert all(n >= 1 for n in calls[0][1])
+    assert d.policy == picked[0] and d.expressions == picked[0]
+
+
+def test_online_selection_by_return_installs_the_candidate_that_balances():
+    from sreinforce.algorithms.formulas import return_selector, symbolic_policy
+    from sreinforce.config import Config
+    from sreinforce.envs import make_env, space_info
+    from sreinforce.symbolic.expression import Expression
+
+    config = Config(env="CartPole-v1", sr_select_episodes=3, sr_select_candidates=2)
+    space = space_info(make_env("CartPole-v1"))
+    names = [f"s{i}" for i in range(4)]
+    push = Expression.parse("0.9", variable_names=names)  # always left: falls in ~10 steps
+    rule = Expression.parse("0.5 - 10*s2 - s3", variable_names=names)
+    select = return_selector(config, lambda: make_env("CartPole-v1"),
+                             lambda exprs: symbolic_policy(exprs, space, config))
+    X = np.random.default_rng(0).normal(size=(20, 4))
+    Y = np.full((20, 1), 0.5)
+    assert select({"pi(a0)": push}, [[push, rule]], X, Y) == {"pi(a0)": rule}
+    assert select({"pi(a0)": rule}, [[push]], X, Y) == {"pi(a0)": rule}  # own: always scored
+    assert return_selector(Config(env="CartPole-v1"), None, None) is None  # off by default

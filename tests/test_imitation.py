@@ -7,12 +7,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from sreinforce.algorithms.select import returns
 from sreinforce.cli import main
 from sreinforce.envs import make_env
 from sreinforce.imitation import DistillConfig, Teacher, distill_teacher, load_teacher
 from sreinforce.imitation.api import policy_factory
 from sreinforce.imitation.dagger import TRAIN_SEED_BASE, TeacherMix, collect, run_dagger
-from sreinforce.imitation.select import returns
 from sreinforce.imitation.tune import constants, tune_constants
 from sreinforce.policies.symbolic import SymbolicPolicy
 from sreinforce.symbolic.expression import Call, Const, Expression, Var
@@ -379,7 +379,7 @@ def test_viper_distillation_runs_and_records_its_option(sb3_cartpole):
 
 
 def test_anchored_candidate_drives_one_dimension_the_teacher_the_others():
-    from sreinforce.imitation.select import Anchored
+    from sreinforce.algorithms.select import Anchored
 
     def lander_mean(x):
         return np.tile([0.3, -0.2], (len(x), 1))

@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from sreinforce.algorithms.select import returns
 from sreinforce.envs import make_env
 from sreinforce.imitation import DistillConfig, distill_teacher, load_teacher
-from sreinforce.imitation.select import returns
 from sreinforce.policies.symbolic import SymbolicPolicy
 from sreinforce.symbolic.expression import Call, Const, Expression, Var
 from sreinforce.symbolic.functions import FUNCTIONS

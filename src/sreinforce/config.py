@@ -110,6 +110,14 @@ class Config:
                             "(not in the paper)", default=False)
     sr_window: int = _help("fit on the states of the last N trajectories (paper: 1)", default=1)
     sr_sync: bool = _help("fit SR in line instead of in a background worker", default=False)
+    sr_select_episodes: int = _help("online selection by return: install, per output, the "
+                                    "smallest of the fit's largest Pareto candidates whose "
+                                    "greedy return on this many episodes (env seeds 40000+i) "
+                                    "is within 0.02 x |best| of the best; 0 = the fit's own "
+                                    "choice (paper)", default=0)
+    sr_select_candidates: int = _help("largest Pareto candidates (at most sr_max_length nodes "
+                                      "after folding) that online selection scores per output",
+                                      default=8)
     discrete_outputs: str = _help("'remainder': K-1 SRs, last action = 1 - sum (paper); 'all': "
                                   "K SRs, normalised", default="remainder")
     prob_rule: str = _help("formula probabilities: 'clip' to [prob_eps, 1] and renormalise, or "
@@ -243,6 +251,8 @@ class Config:
             (0 < self.prob_eps < 0.5, "prob_eps must be in (0, 0.5)"),
             (self.std_floor > 0, "std_floor must be > 0"),
             (self.is_clip >= 0, "is_clip must be >= 0 (0 = no clipping)"),
+            (self.sr_select_episodes >= 0, "sr_select_episodes must be >= 0 (0 = off)"),
+            (self.sr_select_candidates >= 1, "sr_select_candidates must be >= 1"),
             (self.final_distill_rounds >= 0, "final_distill_rounds must be >= 0"),
             (self.final_distill_tune >= 0, "final_distill_tune must be >= 0 (0 = no tuning)"),
             (self.final_distill_population >= 2, "final_distill_population must be >= 2"),

@@ -7,17 +7,21 @@ a :class:`SymbolicPolicy` is built for an agent.
 - :func:`symbolic_policy`: formulas -> SymbolicPolicy with the run's probability rules.
 - :func:`schedule` / :func:`control_distiller`: Table 1's schedule and a Distiller wired to a
   network (S-REINFORCE's; any learner with a PolicyNet can use it).
+- :func:`return_selector`: online selection by return for a Distiller (``sr_select_episodes``).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import torch
 
+from sreinforce.algorithms.select import select_by_return
 from sreinforce.config import Config, regressor_params
 from sreinforce.distill import Distiller, Fit, Schedule
+from sreinforce.distill.distiller import r2_score
 from sreinforce.envs import Space
 from sreinforce.policies.nn import PolicyNet
 from sreinforce.policies.symbolic import SymbolicPolicy, output_names
@@ -54,8 +58,10 @@ def schedule(config: Config) -> Schedule:
                     sample_stop=config.is_stop)
 
 
-def control_distiller(config: Config, space: Space, net: PolicyNet) -> Distiller:
-    """A Distiller whose teacher is ``net``: fidelity rows carry the argmax agreement."""
+def control_distiller(config: Config, space: Space, net: PolicyNet,
+                      make_env: Callable[[], Any] | None = None) -> Distiller:
+    """A Distiller whose teacher is ``net``: fidelity rows carry the argmax agreement; with
+    ``make_env``, online selection by return where the config asks for it."""
     outputs = fitted_outputs(space, config)
 
     def agreement(fit: Fit) -> dict[str, Any]:
@@ -71,4 +77,44 @@ def control_distiller(config: Config, space: Space, net: PolicyNet) -> Distiller
                      lambda X: policy_targets(net, space, len(outputs), X),
                      window=config.sr_window, warm_start=config.sr_budget == "fast",
                      sync=config.sr_sync, metrics=agreement, metric_columns=("argmax_agree",),
-                     clock="episode")
+                     clock="episode", select=None if make_env is None else return_selector(
+                         config, make_env, lambda exprs: symbolic_policy(exprs, space, config)))
+
+
+SELECT_SEED_BASE = 40_000
+"""Env seeds of the episodes online selection scores candidates on (disjoint from the
+evaluation seeds 10000+i)."""
+
+
+def return_selector(config: Config, make_env: Callable[[], Any],
+                    factory: Callable[[dict[str, Expression]], SymbolicPolicy]
+                    ) -> Callable[..., dict[str, Expression]] | None:
+    """Online selection by return (``sr_select_episodes`` > 0), for `Distiller`'s ``select``:
+    per output in order (the others as already chosen; sigma outputs keep the fit's choice),
+    the fit's own choice and the front's
+    ``sr_select_candidates`` largest formulas of at most ``sr_max_length`` nodes after folding
+    each drive ``sr_select_episodes`` greedy episodes (env seeds 40000+i, the same for every
+    candidate and every fit); the smallest within 0.02 x |best| of the best return is
+    installed (`select.select_by_return`, the rule of ``sreinforce distill``). None when off."""
+    if config.sr_select_episodes <= 0:
+        return None
+    env = make_env()
+    seeds = [SELECT_SEED_BASE + i for i in range(config.sr_select_episodes)]
+
+    def select(exprs: dict[str, Expression], fronts: list[list[Expression]], X: np.ndarray,
+               Y: np.ndarray) -> dict[str, Expression]:
+        names = list(exprs)
+        scored = []
+        for k, (own, front) in enumerate(zip(exprs.values(), fronts, strict=True)):
+            pool = [e for e in front if str(e) != str(own)] + [own]  # own: always scored
+            if names[k].startswith("sigma"):  # a greedy controller does not read it
+                pool = [own]
+            scored.append([(e, {"r2": r2_score(Y[:, k], np.broadcast_to(
+                np.asarray(e.evaluate(X), dtype=np.float64), (len(X),)))}) for e in pool])
+        chosen, _, _ = select_by_return(
+            scored, list(exprs.values()), names,
+            lambda es: factory(dict(zip(names, es, strict=True))), env, seeds,
+            config.sr_select_candidates + 1, 0.02, config.sr_max_length)
+        return dict(zip(names, chosen, strict=True))
+
+    return select

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from sreinforce.algorithms.formulas import return_selector
 from sreinforce.algorithms.ppo import PPO
 from sreinforce.algorithms.rundir import RunDir
 from sreinforce.config import regressor_params
@@ -55,7 +56,8 @@ class SPPO(PPO):
             c.seed, self._make_symbolic, self.teacher_targets, window=self.window,
             warm_start=fast,
             sync=c.sr_sync, metrics=self._agreement if self.discrete else None,
-            metric_columns=("argmax_agree",) if self.discrete else (), clock="update")
+            metric_columns=("argmax_agree",) if self.discrete else (), clock="update",
+            select=return_selector(c, self.make_env, self._make_symbolic))
         self.is_rollouts = 0
 
     @property

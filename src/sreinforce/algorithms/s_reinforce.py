@@ -41,7 +41,7 @@ class SReinforce(Agent):
 
     def __init__(self, env: str = "CartPole-v0", seed: int = 0, **kwargs: Any) -> None:
         super().__init__(env, seed, **kwargs)
-        self.distiller = control_distiller(self.config, self.space, self.net)
+        self.distiller = control_distiller(self.config, self.space, self.net, self.make_env)
         self.schedule = self.distiller.schedule
         self.n_is_episodes = 0
 

@@ -98,6 +98,9 @@ class Distiller:
     ``metrics(fit)``: the caller's fidelity figures (argmax agreement, KL ...), added to every
     fidelity row. ``clock``: the name of t in those rows. Fidelity is computed when ``log``
     (a CsvLog with :meth:`fidelity_columns`) is set or ``history`` is kept.
+    ``select(expressions, fronts, X, Y)``: where given, picks the formulas installed from each
+    output's Pareto front (the fit's own choices, the fronts, the fit's states and targets;
+    S-PPO and S-REINFORCE pass selection by return, `algorithms.formulas.return_selector`).
     """
 
     def __init__(self, schedule: Schedule, outputs: Sequence[str],
@@ -107,11 +110,13 @@ class Distiller:
                  window: int = 1, warm_start: bool = False, sync: bool = False,
                  metrics: Callable[[Fit], dict[str, Any]] | None = None,
                  metric_columns: Sequence[str] = (), clock: str = "t",
-                 keep_history: bool = False) -> None:
+                 keep_history: bool = False, select: Callable[..., dict[str, Expression]]
+                 | None = None) -> None:
         self.schedule, self.outputs = schedule, list(outputs)
         self.params, self.seed, self.policy_factory = params, seed, policy_factory
         self.targets, self.warm_start, self.metrics = targets, warm_start, metrics
         self.metric_columns, self.clock = tuple(metric_columns), clock
+        self.select = select
         self.policy: Any = None
         self.expressions: dict[str, Expression] | None = None
         self.log: CsvLog | None = None
@@ -180,8 +185,11 @@ class Distiller:
             self.seconds += r["seconds"]
             seconds += r["seconds"]
         self.fitted += len(results)
-        self.expressions, self.policy = exprs, self.policy_factory(exprs)
         X, Y, info = self._data.pop(t)
+        if self.select is not None:
+            fronts = [[Expression.from_json(w) for w in r["warm"] or []] for r in results]
+            exprs = self.select(exprs, fronts, X, Y)
+        self.expressions, self.policy = exprs, self.policy_factory(exprs)
         fit = Fit(t, X, Y, exprs, self.policy, seconds=seconds, info=info)
         if self.log is not None or self.history is not None:
             self._record(fit)

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from sreinforce.algorithms.rollout import Trajectory, rollout
-from sreinforce.imitation.select import MakePolicy, folded, returns, select_by_return
+from sreinforce.algorithms.select import MakePolicy, folded, returns, select_by_return
 from sreinforce.imitation.teachers import Teacher
 from sreinforce.imitation.viper import viper_weights
 from sreinforce.symbolic.expression import Expression

@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from sreinforce.imitation.select import MakePolicy, folded, returns
+from sreinforce.algorithms.select import MakePolicy, folded, returns
 from sreinforce.imitation.tune import constants, tune_constants
 from sreinforce.symbolic.expression import Call, Const, Expression, Node, Var
 from sreinforce.symbolic.functions import FUNCTIONS

@@ -18,7 +18,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from sreinforce.imitation.select import MakePolicy, returns
+from sreinforce.algorithms.select import MakePolicy, returns
 from sreinforce.symbolic.expression import Call, Const, Expression, Node
 
 
