@@ -1,0 +1,49 @@
+"""Per-seed table of two S-PPO experiments: without and with online selection by return.
+
+    python results/ppo/online-selection/collect.py BASE_DIR SELECT_DIR
+
+Reads DIR/<preset>/s-ppo/seed<N>/summary.json of both and writes summary.json and table.md
+beside this script (greedy returns on env seeds 10000+i, 100 episodes, as the runs wrote them).
+"""
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+KEYS = ("nn_eval_greedy", "symbolic_eval_greedy")
+
+
+def runs(root: Path) -> dict:
+    out: dict = {}
+    for f in sorted(root.glob("*/s-ppo/seed*/summary.json")):
+        d = json.loads(f.read_text())
+        preset, seed = f.parts[-4], int(f.parts[-2][4:])
+        out.setdefault(preset, {})[seed] = {**{k: round(d[k]["mean"], 2) for k in KEYS},
+                                            "seconds": round(d["wall_seconds"], 1)}
+    return out
+
+
+def main(base: str, select: str) -> None:
+    data = {"base": runs(Path(base)), "select": runs(Path(select))}
+    (HERE / "summary.json").write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    lines = ["| preset | flags | network greedy per seed (mean) | online formula greedy per seed "
+             "(mean) | seconds per run (mean) |", "|---|---|---|---|---|"]
+    for preset in sorted(data["base"]):
+        for name, label in (("base", "the preset"), ("select", "--sr-select-episodes 10")):
+            rows = data[name].get(preset, {})
+            seeds = sorted(rows)
+            cells = []
+            for key in (*KEYS, "seconds"):
+                v = [rows[s][key] for s in seeds]
+                cells.append(", ".join(f"{x:.1f}" for x in v) + f" ({np.mean(v):.1f})"
+                             if key != "seconds" else f"{np.mean(v):.0f}")
+            lines.append(f"| {preset} | {label} | " + " | ".join(cells) + " |")
+    (HERE / "table.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:3])
