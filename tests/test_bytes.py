@@ -3,6 +3,14 @@
 The digests were recorded on main before the distillation component (issue 12) and must come
 out byte for byte after it. A change that alters an output on purpose re-records them in the
 same commit and says why: ``python tests/test_bytes.py`` prints the current digests.
+
+Bytes are the same on one machine, not across machines: torch's CPU kernels (and so the
+trained weights, the returns that follow and the fitted formulas) differ in their last bits
+from one CPU to another. ``MACHINES`` holds one digest set per machine the project has run
+on; a run must equal the set of one of them. On 2026-12-18 the code of e26e775 and of the
+commit that added the second set gave the second set's digests on that day's machine (AMD
+EPYC, torch CPU capability AVX2), where the first set was recorded on the machine of the
+sessions before.
 Wall-clock columns and fields (timing.csv, ``seconds``, ``wall_seconds``, ``sr_seconds``,
 ``sr_wait_seconds``, ``fit_seconds``) are left out; everything else is hashed.
 """
@@ -80,6 +88,60 @@ EXPECTED = {
 }
 
 
+EXPECTED_AVX2 = {
+    "reinforce": {
+        "metrics.csv": "fa69ea3cd15295da",
+        "model.pt": "0475f9758b208f31",
+        "summary.json": "ce174c5b1c6e04f7"
+    },
+    "reinforce-value": {
+        "metrics.csv": "55dd5101bccf5572",
+        "model.pt": "f13d455dc8749837",
+        "summary.json": "eb53a05ed3015723"
+    },
+    "s-reinforce-inline": {
+        "metrics.csv": "56a9d6c933d55b40",
+        "model.pt": "541cf98e9dd5cae0",
+        "summary.json": "6f87507292224abe",
+        "policy.json": "c7e0d7d0ccac5e17",
+        "sr_fits.csv": "932e25fc2d69bcba"
+    },
+    "s-reinforce-worker": {
+        "metrics.csv": "56a9d6c933d55b40",
+        "model.pt": "541cf98e9dd5cae0",
+        "summary.json": "6f87507292224abe",
+        "policy.json": "c7e0d7d0ccac5e17",
+        "sr_fits.csv": "932e25fc2d69bcba"
+    },
+    "s-reinforce-gaussian": {
+        "metrics.csv": "3fa41246ecbdb3ef",
+        "model.pt": "53b6c6f80129da82",
+        "summary.json": "6b86273488350b11",
+        "policy.json": "0055a0577da3eb6c",
+        "sr_fits.csv": "3c9b873c819108bb"
+    },
+    "chem-s-release": {
+        "iterations.csv": "bef42521baf78b74",
+        "formulas.json": "83cc2cc968f14aaf",
+        "samples_after.csv": "aab020ced3d33303"
+    }
+}
+EXPECTED["checkpoint-resumed"] = {k: EXPECTED["s-reinforce-inline"][k]
+                                  for k in ("metrics.csv", "policy.json", "model.pt")}
+EXPECTED_AVX2["checkpoint-resumed"] = {"metrics.csv": "9f9aac338bbc2f50",
+                                       "policy.json": "f53a8d3afdf98134",
+                                       "model.pt": "5dc35c3fe4c701bc"}
+"""Recorded 2026-12-18 on an AMD EPYC, torch 2.13.0 CPU capability AVX2. The checkpoint of
+tests/data was written on the first machine: resumed on another one, its last 16 episodes are
+that machine's arithmetic, so it ends as neither machine's uninterrupted run."""
+MACHINES = {"sessions 1-5 (to 2026-12-15)": EXPECTED, "AMD EPYC, AVX2 (2026-12-18)": EXPECTED_AVX2}
+
+
+def _known(name: str, found: dict[str, str]) -> bool:
+    """The digests equal those of one recorded machine (keys of ``found`` only)."""
+    return any(found == {k: m[name][k] for k in found} for m in MACHINES.values())
+
+
 def _digest(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()[:16]
 
@@ -136,17 +198,20 @@ def chem_digests(out: Path) -> dict[str, str]:
 
 @pytest.mark.parametrize("name", list(RUNS))
 def test_control_runs_are_byte_identical(name, tmp_path):
-    assert run_digests(tmp_path, name) == EXPECTED[name]
+    found = run_digests(tmp_path, name)
+    assert set(found) == set(EXPECTED[name]) and _known(name, found), found
 
 
 def test_worker_and_inline_digests_agree():
-    assert EXPECTED["s-reinforce-worker"] == EXPECTED["s-reinforce-inline"]
+    for m in MACHINES.values():
+        assert m["s-reinforce-worker"] == m["s-reinforce-inline"]
 
 
 def test_a_checkpoint_written_before_the_distiller_resumes_to_the_same_bytes(tmp_path):
     """tests/data/checkpoint-0.1.0: the s-reinforce-inline run (with --checkpoint-every 12)
     killed at episode 26 by main before issue 12, its checkpoint at 24 holding the formula
-    in the old form and fit 20 in flight. Resumed now, it ends as the uninterrupted run."""
+    in the old form and fit 20 in flight. Resumed now on the machine that wrote it, it ends as
+    the uninterrupted run; elsewhere as that machine's recorded resumption."""
     import shutil
 
     run_dir = tmp_path / "old"
@@ -157,12 +222,13 @@ def test_a_checkpoint_written_before_the_distiller_resumes_to_the_same_bytes(tmp
              "model.pt": _digest(_tensors(run_dir / "model.pt"))}
     # sr_fits.csv is left out: its rows up to episode 24 were written by the old code, whose
     # formula column printed constants unfolded (issue 14 folds them for display only)
-    assert found == {k: EXPECTED["s-reinforce-inline"][k] for k in found}
+    assert _known("checkpoint-resumed", found), found
 
 
 def test_chem_s_release_is_byte_identical(tmp_path):
     pytest.importorskip("rdkit")
-    assert chem_digests(tmp_path) == EXPECTED["chem-s-release"]
+    found = chem_digests(tmp_path)
+    assert _known("chem-s-release", found), found
 
 
 if __name__ == "__main__":  # print the digests of the current code, to re-record them

@@ -1,9 +1,10 @@
 """Per-seed table of two S-PPO experiments: without and with online selection by return.
 
-    python results/ppo/online-selection/collect.py BASE_DIR SELECT_DIR
+    python results/ppo/online-selection/collect.py BASE_DIR[,DIR...] SELECT_DIR[,DIR...]
 
-Reads DIR/<preset>/s-ppo/seed<N>/summary.json of both and writes summary.json and table.md
-beside this script (greedy returns on env seeds 10000+i, 100 episodes, as the runs wrote them).
+Reads DIR/<preset>/s-ppo/seed<N>/summary.json of every directory and writes summary.json and
+table.md beside this script (greedy returns on env seeds 10000+i, 100 episodes, as the runs
+wrote them).
 """
 
 import json
@@ -16,9 +17,10 @@ HERE = Path(__file__).resolve().parent
 KEYS = ("nn_eval_greedy", "symbolic_eval_greedy")
 
 
-def runs(root: Path) -> dict:
+def runs(roots: str) -> dict:
     out: dict = {}
-    for f in sorted(root.glob("*/s-ppo/seed*/summary.json")):
+    files = [f for root in roots.split(",") for f in Path(root).glob("*/s-ppo/seed*/summary.json")]
+    for f in sorted(files):
         d = json.loads(f.read_text())
         preset, seed = f.parts[-4], int(f.parts[-2][4:])
         out.setdefault(preset, {})[seed] = {**{k: round(d[k]["mean"], 2) for k in KEYS},
@@ -27,7 +29,7 @@ def runs(root: Path) -> dict:
 
 
 def main(base: str, select: str) -> None:
-    data = {"base": runs(Path(base)), "select": runs(Path(select))}
+    data = {"base": runs(base), "select": runs(select)}
     (HERE / "summary.json").write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
     lines = ["| preset | flags | network greedy per seed (mean) | online formula greedy per seed "
              "(mean) | seconds per run (mean) |", "|---|---|---|---|---|"]
