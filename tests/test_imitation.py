@@ -127,7 +127,12 @@ def test_refinement_finds_the_term_a_cartpole_formula_lacks():
     assert list(by_term) == ["s0", "s1", "s2", "s3"]
     assert by_term["s3"] == v == 500.0 > max(by_term["s0"], by_term["s2"])  # theta_dot
     assert v == returns(env, make(out), val).mean()
-    assert "s3" in str(out[0]) and report["evaluations"] == 80
+    assert "s3" in str(out[0]) and report["evaluations"] == 80 and report["restarts"] == []
+    # the best grown set's restarts: one CMA-ES run each, kept only if validation rises
+    _, again, v2 = refine_formulas(angle_only, make, env, X, tune, val,
+                                   replace(cfg, tune_evaluations=3, refine_restarts=2))
+    assert len(again["restarts"]) == 2 and again["evaluations"] == 80 + 2 * 3
+    assert v2 == max([v] + [r["validation"] for r in again["restarts"]])
 
 
 def test_evaluate_policy_of_sb3_accepts_a_symbolic_policy():
