@@ -115,8 +115,8 @@ class Config:
                                     "greedy return on this many episodes (env seeds 40000+i) "
                                     "is within 0.02 x |best| of the best; 0 = the fit's own "
                                     "choice (paper)", default=0)
-    sr_select_candidates: int = _help("largest Pareto candidates (at most sr_max_length nodes "
-                                      "after folding) that online selection scores per output",
+    sr_select_candidates: int = _help("largest Pareto candidates that online selection "
+                                      "scores per output, besides the fit's own choice",
                                       default=8)
     discrete_outputs: str = _help("'remainder': K-1 SRs, last action = 1 - sum (paper); 'all': "
                                   "K SRs, normalised", default="remainder")

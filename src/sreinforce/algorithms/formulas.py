@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from sreinforce.algorithms.select import select_by_return
+from sreinforce.algorithms.select import folded, select_by_return
 from sreinforce.config import Config, regressor_params
 from sreinforce.distill import Distiller, Fit, Schedule
 from sreinforce.distill.distiller import r2_score
@@ -92,8 +92,10 @@ def return_selector(config: Config, make_env: Callable[[], Any],
     """Online selection by return (``sr_select_episodes`` > 0), for `Distiller`'s ``select``:
     per output in order (the others as already chosen; sigma outputs keep the fit's choice),
     the fit's own choice and the front's
-    ``sr_select_candidates`` largest formulas of at most ``sr_max_length`` nodes after folding
-    each drive ``sr_select_episodes`` greedy episodes (env seeds 40000+i, the same for every
+    ``sr_select_candidates`` largest formulas (folded; no size cut beyond the fit's own: the
+    GP's length counts a weighted input ``w*x`` as one node, the folded tree as three, so a cut
+    at ``sr_max_length`` dropped the fit's own choice on Pendulum) each drive
+    ``sr_select_episodes`` greedy episodes (env seeds 40000+i, the same for every
     candidate and every fit); the smallest within 0.02 x |best| of the best return is
     installed (`select.select_by_return`, the rule of ``sreinforce distill``). None when off."""
     if config.sr_select_episodes <= 0:
@@ -111,10 +113,11 @@ def return_selector(config: Config, make_env: Callable[[], Any],
                 pool = [own]
             scored.append([(e, {"r2": r2_score(Y[:, k], np.broadcast_to(
                 np.asarray(e.evaluate(X), dtype=np.float64), (len(X),)))}) for e in pool])
+        largest = max(folded(e).complexity for pool in scored for e, _ in pool)  # no cut
         chosen, _, _ = select_by_return(
             scored, list(exprs.values()), names,
             lambda es: factory(dict(zip(names, es, strict=True))), env, seeds,
-            config.sr_select_candidates + 1, 0.02, config.sr_max_length)
+            config.sr_select_candidates + 1, 0.02, largest)
         return dict(zip(names, chosen, strict=True))
 
     return select
