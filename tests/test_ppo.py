@@ -252,6 +252,22 @@ def test_cli_resume_extends_total_steps_like_one_long_run(tmp_path, capsys):
     assert "n_steps (run: 64, command line: 32)" in capsys.readouterr().err
 
 
+def test_s_ppo_with_online_selection_resumes_like_one_long_run(tmp_path):
+    args = ["train", "--preset", "ppo-pendulum", "--algo", "s-ppo", "--n-envs", "2",
+            "--n-steps", "64", "--n-epochs", "1", "--eval-episodes", "1", "--quiet", "--seed",
+            "5", "--sr-start", "1", "--sr-every", "1", "--is-start", "2", "--is-stop", "4",
+            "--sr-population", "40", "--sr-generations", "2", "--sr-warm-population", "30",
+            "--sr-warm-generations", "1", "--sr-sync", "--sr-select-episodes", "2",
+            "--sr-select-candidates", "3", "--checkpoint-every", "1", "--no-final-distill"]
+    short, long = tmp_path / "short", tmp_path / "long"
+    assert main(args + ["--total-steps", "512", "--out", str(long)]) == 0
+    assert main(args + ["--total-steps", "256", "--out", str(short)]) == 0
+    assert main(["train", "--resume", str(short), "--total-steps", "512", "--quiet"]) == 0
+    for name in ("metrics.csv", "updates.csv", "sr_fits.csv", "policy.json"):
+        assert (short / name).read_bytes() == (long / name).read_bytes(), name
+    assert len((long / "sr_fits.csv").read_text().splitlines()) == 1 + 4  # fits 1-4 installed
+
+
 def test_iqm_bootstrap_and_paired_difference():
     from sreinforce.experiments.ppo_report import iqm, iqm_interval, paired_difference
 

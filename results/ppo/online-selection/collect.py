@@ -1,10 +1,10 @@
-"""Per-seed table of two S-PPO experiments: without and with online selection by return.
+"""Per-seed table of S-PPO experiments: without and with online selection by return.
 
-    python results/ppo/online-selection/collect.py BASE_DIR[,DIR...] SELECT_DIR[,DIR...]
+    python results/ppo/online-selection/collect.py "LABEL=DIR[,DIR...]" ["LABEL=DIR,..." ...]
 
-Reads DIR/<preset>/s-ppo/seed<N>/summary.json of every directory and writes summary.json and
-table.md beside this script (greedy returns on env seeds 10000+i, 100 episodes, as the runs
-wrote them).
+Reads DIR/<preset>/s-ppo/seed<N>/summary.json of every directory of every label and writes
+summary.json and table.md beside this script (greedy returns on env seeds 10000+i, 100
+episodes, as the runs wrote them; a label's row is left out where it has no run of a preset).
 """
 
 import json
@@ -28,14 +28,17 @@ def runs(roots: str) -> dict:
     return out
 
 
-def main(base: str, select: str) -> None:
-    data = {"base": runs(base), "select": runs(select)}
+def main(specs: list[str]) -> None:
+    data = {label: runs(dirs) for label, _, dirs in (s.partition("=") for s in specs)}
     (HERE / "summary.json").write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
     lines = ["| preset | flags | network greedy per seed (mean) | online formula greedy per seed "
              "(mean) | seconds per run (mean) |", "|---|---|---|---|---|"]
-    for preset in sorted(data["base"]):
-        for name, label in (("base", "the preset"), ("select", "--sr-select-episodes 10")):
-            rows = data[name].get(preset, {})
+    presets = sorted({p for d in data.values() for p in d})
+    for preset in presets:
+        for label, by_preset in data.items():
+            rows = by_preset.get(preset)
+            if not rows:
+                continue
             seeds = sorted(rows)
             cells = []
             for key in (*KEYS, "seconds"):
@@ -48,4 +51,4 @@ def main(base: str, select: str) -> None:
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:3])
+    main(sys.argv[1:])
