@@ -165,3 +165,64 @@ def test_online_selection_by_return_installs_the_candidate_that_balances():
     assert select({"pi(a0)": push}, [[push, rule]], X, Y) == {"pi(a0)": rule}
     assert select({"pi(a0)": rule}, [[push]], X, Y) == {"pi(a0)": rule}  # own: always scored
     assert return_selector(Config(env="CartPole-v1"), None, None) is None  # off by default
+
+
+def test_tune_hook_runs_once_per_installed_fit_at_finish():
+    calls = []
+
+    from sreinforce.symbolic.expression import Expression
+
+    def shift(exprs):
+        calls.append(sorted(exprs))
+        return {k: Expression.parse("0.25", variable_names=e.variable_names)
+                for k, e in exprs.items()}, {"kept": True}
+
+    d = make(tune=shift)
+    drive(d, 5)
+    d.finish(5)
+    assert calls == [["y0", "y1"]] and d.tuned == {"kept": True}
+    installed = dict(d.expressions)  # the installed fit stays what training samples from
+    assert [str(e) for e in d.tuned_expressions.values()] == ["0.25", "0.25"]
+    assert d.deployed == d.tuned_expressions and d.policy == installed != d.deployed
+    state = d.state_dict()
+    d.finish(5)  # no fit installed since: nothing tuned again
+    assert len(calls) == 1
+    again = make(tune=shift)
+    again.load_state_dict(state)
+    again.finish(5)
+    assert len(calls) == 1 and again.tuned == {"kept": True}
+    assert [str(e) for e in again.deployed.values()] == ["0.25", "0.25"]
+    drive(again, 8, start=6)  # fit 6 installed at 8: the run ends with a fresh fit, tuned again
+    assert again.deployed == again.policy and again.tuned is None
+    again.finish(8)
+    assert len(calls) == 2 and [str(e) for e in again.deployed.values()] == ["0.25", "0.25"]
+
+
+def test_online_tuning_raises_the_return_and_keeps_only_what_validates():
+    from sreinforce.algorithms.formulas import return_tuner, symbolic_policy
+    from sreinforce.config import Config
+    from sreinforce.envs import make_env, space_info
+    from sreinforce.symbolic.expression import Expression
+
+    assert return_tuner(Config(env="Pendulum-v1"), None, None) is None  # off by default
+    for env_id, names, text, sigma in (("Pendulum-v1", ["s0", "s1", "s2"], "-3*s1 - 0.5*s2",
+                                        "0.4"),
+                                       ("CartPole-v1", [f"s{i}" for i in range(4)],
+                                        "0.5 - 0.3*s2 - 0.1*s3", None)):
+        config = Config(env=env_id, sr_tune_evaluations=12, sr_tune_episodes=2)
+        space = space_info(make_env(env_id))
+        tune = return_tuner(config, lambda env_id=env_id: make_env(env_id),
+                            lambda e, space=space, config=config: symbolic_policy(e, space, config))
+        name = "pi(a0)" if space.discrete else "mu(a0)"
+        exprs = {name: Expression.parse(text, variable_names=names)}
+        if sigma is not None:
+            exprs["sigma(a0)"] = Expression.parse(sigma, variable_names=names)
+        out, report = tune(exprs)
+        assert report["validation_seeds"] == [45000, 45001] and report["evaluations"] >= 7
+        if space.discrete:  # the rule balances every episode: nothing to gain, nothing kept
+            assert report["return_before"] == report["return_after"] == 500.0
+            assert not report["kept"] and out == exprs
+        else:  # a weak swing: CMA-ES finds better gains, which also score higher elsewhere
+            assert report["return_after"] > report["return_before"] + 50
+            assert report["kept"] and report["validation_after"] > report["validation_before"]
+            assert str(out[name]) != text and out["sigma(a0)"] is exprs["sigma(a0)"]

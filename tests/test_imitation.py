@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from sreinforce.algorithms.select import returns
+from sreinforce.algorithms.tune import constants, tune_constants
 from sreinforce.cli import main
 from sreinforce.envs import make_env
 from sreinforce.imitation import DistillConfig, Teacher, distill_teacher, load_teacher
 from sreinforce.imitation.api import policy_factory
 from sreinforce.imitation.dagger import TRAIN_SEED_BASE, TeacherMix, collect, run_dagger
-from sreinforce.imitation.tune import constants, tune_constants
 from sreinforce.policies.symbolic import SymbolicPolicy
 from sreinforce.symbolic.expression import Call, Const, Expression, Var
 

@@ -136,6 +136,8 @@ def test_ppo_learns_cartpole_and_is_deterministic(tmp_path):
     (["--preset", "cartpole", "--n-envs", "4"], "--n-envs is a PPO setting"),
     (["--algo", "reinforce", "--gae-lambda", "0.9"], "--gae-lambda is a PPO setting"),
     (["--algo", "ppo", "--vector-env", "threads"], "vector_env must be sync or async"),
+    (["--preset", "ppo-pendulum", "--sr-tune-evaluations", "-1"],
+     "sr_tune_evaluations must be >= 0"),
 ])
 def test_bad_ppo_input_is_one_line_exit_2(argv, needle, tmp_path, capsys):
     assert main(["train", *argv, "--out", str(tmp_path / "r"), "--quiet"]) == 2
@@ -252,13 +254,14 @@ def test_cli_resume_extends_total_steps_like_one_long_run(tmp_path, capsys):
     assert "n_steps (run: 64, command line: 32)" in capsys.readouterr().err
 
 
-def test_s_ppo_with_online_selection_resumes_like_one_long_run(tmp_path):
+def test_s_ppo_with_online_selection_and_tuning_resumes_like_one_long_run(tmp_path):
     args = ["train", "--preset", "ppo-pendulum", "--algo", "s-ppo", "--n-envs", "2",
             "--n-steps", "64", "--n-epochs", "1", "--eval-episodes", "1", "--quiet", "--seed",
             "5", "--sr-start", "1", "--sr-every", "1", "--is-start", "2", "--is-stop", "4",
             "--sr-population", "40", "--sr-generations", "2", "--sr-warm-population", "30",
             "--sr-warm-generations", "1", "--sr-sync", "--sr-select-episodes", "2",
-            "--sr-select-candidates", "3", "--checkpoint-every", "1", "--no-final-distill"]
+            "--sr-select-candidates", "3", "--checkpoint-every", "1", "--no-final-distill",
+            "--sr-tune-evaluations", "4", "--sr-tune-episodes", "1"]
     short, long = tmp_path / "short", tmp_path / "long"
     assert main(args + ["--total-steps", "512", "--out", str(long)]) == 0
     assert main(args + ["--total-steps", "256", "--out", str(short)]) == 0
@@ -266,6 +269,9 @@ def test_s_ppo_with_online_selection_resumes_like_one_long_run(tmp_path):
     for name in ("metrics.csv", "updates.csv", "sr_fits.csv", "policy.json"):
         assert (short / name).read_bytes() == (long / name).read_bytes(), name
     assert len((long / "sr_fits.csv").read_text().splitlines()) == 1 + 4  # fits 1-4 installed
+    tuned = [json.loads((d / "summary.json").read_text())["sr_tune"] for d in (short, long)]
+    assert tuned[0] == tuned[1] | {"seconds": tuned[0]["seconds"]}
+    assert tuned[0]["evaluations"] == 4 and tuned[0]["seeds"] == [40000]
 
 
 def test_iqm_bootstrap_and_paired_difference():

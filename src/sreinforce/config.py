@@ -118,6 +118,13 @@ class Config:
     sr_select_candidates: int = _help("largest Pareto candidates that online selection "
                                       "scores per output, besides the fit's own choice",
                                       default=8)
+    sr_tune_evaluations: int = _help("CMA-ES evaluations of the constants of the formula a "
+                                     "training call ends with, scored by greedy return on "
+                                     "sr_tune_episodes episodes (env seeds 40000+i); kept only "
+                                     "if it also scores higher on as many others (45000+i); "
+                                     "0 = the fit's constants (paper)", default=0)
+    sr_tune_episodes: int = _help("episodes per evaluation of sr_tune_evaluations, and of its "
+                                  "validation", default=10)
     discrete_outputs: str = _help("'remainder': K-1 SRs, last action = 1 - sum (paper); 'all': "
                                   "K SRs, normalised", default="remainder")
     prob_rule: str = _help("formula probabilities: 'clip' to [prob_eps, 1] and renormalise, or "
@@ -253,6 +260,8 @@ class Config:
             (self.is_clip >= 0, "is_clip must be >= 0 (0 = no clipping)"),
             (self.sr_select_episodes >= 0, "sr_select_episodes must be >= 0 (0 = off)"),
             (self.sr_select_candidates >= 1, "sr_select_candidates must be >= 1"),
+            (self.sr_tune_evaluations >= 0, "sr_tune_evaluations must be >= 0 (0 = off)"),
+            (self.sr_tune_episodes >= 1, "sr_tune_episodes must be >= 1"),
             (self.final_distill_rounds >= 0, "final_distill_rounds must be >= 0"),
             (self.final_distill_tune >= 0, "final_distill_tune must be >= 0 (0 = no tuning)"),
             (self.final_distill_population >= 2, "final_distill_population must be >= 2"),

@@ -8,6 +8,8 @@ a :class:`SymbolicPolicy` is built for an agent.
 - :func:`schedule` / :func:`control_distiller`: Table 1's schedule and a Distiller wired to a
   network (S-REINFORCE's; any learner with a PolicyNet can use it).
 - :func:`return_selector`: online selection by return for a Distiller (``sr_select_episodes``).
+- :func:`return_tuner`: the constants of the formula a training call ends with, tuned on
+  return (``sr_tune_evaluations``).
 """
 
 from __future__ import annotations
@@ -18,7 +20,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from sreinforce.algorithms.select import folded, select_by_return
+from sreinforce.algorithms.select import folded, returns, select_by_return
+from sreinforce.algorithms.tune import tune_constants
 from sreinforce.config import Config, regressor_params
 from sreinforce.distill import Distiller, Fit, Schedule
 from sreinforce.distill.distiller import r2_score
@@ -64,6 +67,9 @@ def control_distiller(config: Config, space: Space, net: PolicyNet,
     ``make_env``, online selection by return where the config asks for it."""
     outputs = fitted_outputs(space, config)
 
+    def factory(exprs: dict[str, Expression]) -> SymbolicPolicy:
+        return symbolic_policy(exprs, space, config)
+
     def agreement(fit: Fit) -> dict[str, Any]:
         if not space.discrete or fit.held is None:
             return {"argmax_agree": None}
@@ -77,8 +83,9 @@ def control_distiller(config: Config, space: Space, net: PolicyNet,
                      lambda X: policy_targets(net, space, len(outputs), X),
                      window=config.sr_window, warm_start=config.sr_budget == "fast",
                      sync=config.sr_sync, metrics=agreement, metric_columns=("argmax_agree",),
-                     clock="episode", select=None if make_env is None else return_selector(
-                         config, make_env, lambda exprs: symbolic_policy(exprs, space, config)))
+                     clock="episode", **({} if make_env is None else {
+                         "select": return_selector(config, make_env, factory),
+                         "tune": return_tuner(config, make_env, factory)}))
 
 
 SELECT_SEED_BASE = 40_000
@@ -121,3 +128,49 @@ def return_selector(config: Config, make_env: Callable[[], Any],
         return dict(zip(names, chosen, strict=True))
 
     return select
+
+
+TUNE_VALIDATION_SEED_BASE = 45_000
+"""Env seeds of the episodes that decide whether tuned constants are kept (tuning scores on
+40000+i, as selection does; evaluation runs on 10000+i)."""
+TUNE_SIGMA = 0.1
+"""CMA-ES step per constant: 0.1 x max(|c|, 0.1), as ``sreinforce distill`` tunes."""
+
+
+def return_tuner(config: Config, make_env: Callable[[], Any],
+                 factory: Callable[[dict[str, Expression]], SymbolicPolicy]
+                 ) -> Callable[[dict[str, Expression]],
+                               tuple[dict[str, Expression], dict[str, Any]]] | None:
+    """Constants tuned on return (``sr_tune_evaluations`` > 0), for `Distiller`'s ``tune``:
+    the formulas' constants (folded; sigma outputs untouched: a greedy controller does not
+    read them) get ``sr_tune_evaluations`` CMA-ES evaluations of the mean greedy return on
+    ``sr_tune_episodes`` episodes (env seeds 40000+i, `tune.tune_constants`); the best is
+    installed only if its mean return on as many other episodes (45000+i) is higher than the
+    fitted constants' there. None when off."""
+    if config.sr_tune_evaluations <= 0:
+        return None
+    n = config.sr_tune_episodes
+    seeds = [SELECT_SEED_BASE + i for i in range(n)]
+    validation = [TUNE_VALIDATION_SEED_BASE + i for i in range(n)]
+
+    def tune(exprs: dict[str, Expression]) -> tuple[dict[str, Expression], dict[str, Any]]:
+        env = make_env()
+        names = [k for k in exprs if not k.startswith("sigma")]
+        start = [folded(exprs[k]) for k in names]
+
+        def make(values: list[Expression]) -> SymbolicPolicy:
+            return factory({**exprs, **dict(zip(names, values, strict=True))})
+
+        tuned, report = tune_constants(start, make, env, seeds, config.sr_tune_evaluations,
+                                       TUNE_SIGMA, config.seed)
+        before = float(returns(env, make(start), validation).mean())
+        after = float(returns(env, make(tuned), validation).mean())
+        env.close()
+        kept = after > before
+        report = {**report, "validation_seeds": validation, "validation_before": before,
+                  "validation_after": after, "kept": kept}
+        if not kept:
+            return exprs, report
+        return {**exprs, **dict(zip(names, tuned, strict=True))}, report
+
+    return tune

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from sreinforce.algorithms.formulas import return_selector
+from sreinforce.algorithms.formulas import return_selector, return_tuner
 from sreinforce.algorithms.ppo import PPO
 from sreinforce.algorithms.rundir import RunDir
 from sreinforce.config import regressor_params
@@ -39,7 +39,8 @@ from sreinforce.symbolic.expression import Expression
 
 
 class SPPO(PPO):
-    """PPO distilled into formulas; ``agent.symbolic_policy`` is the latest installed one."""
+    """PPO distilled into formulas; ``agent.symbolic_policy`` is the formula the run ends with
+    (the latest installed one, or its tuned constants with ``sr_tune_evaluations``)."""
 
     algo = "s-ppo"
 
@@ -57,12 +58,13 @@ class SPPO(PPO):
             warm_start=fast,
             sync=c.sr_sync, metrics=self._agreement if self.discrete else None,
             metric_columns=("argmax_agree",) if self.discrete else (), clock="update",
-            select=return_selector(c, self.make_env, self._make_symbolic))
+            select=return_selector(c, self.make_env, self._make_symbolic),
+            tune=return_tuner(c, self.make_env, self._make_symbolic))
         self.is_rollouts = 0
 
     @property
     def symbolic_policy(self) -> SymbolicPolicy | None:
-        return self.distiller.policy
+        return self.distiller.deployed
 
     def _make_symbolic(self, exprs: dict[str, Expression]) -> SymbolicPolicy:
         c, s = self.config, self.space
@@ -166,32 +168,34 @@ class SPPO(PPO):
 
     def policy(self, kind: str = "nn") -> Any:
         if kind == "symbolic":
-            if self.distiller.policy is None:
+            if self.symbolic_policy is None:
                 raise ValueError("no formula yet: train past sr_start first")
-            return self.distiller.policy
+            return self.symbolic_policy
         return super().policy(kind)
 
     def policies(self) -> dict[str, Any]:
         """The network and, once one is installed, the formula (what EvalCallback evaluates)."""
-        formula = self.distiller.policy
+        formula = self.symbolic_policy
         return {**super().policies(), **({"symbolic": formula} if formula is not None else {})}
 
     def summary(self) -> dict[str, Any]:
         out = super().summary()
-        policy = self.distiller.policy
+        policy = self.symbolic_policy
         if policy is not None:
             out["symbolic_eval"] = self.evaluate(greedy=False, policy=policy)
             out["symbolic_eval_greedy"] = self.evaluate(greedy=True, policy=policy)
             out["expressions"] = {k: str(e) for k, e in policy.expressions.items()}
         out.update(sr_seconds=self.distiller.seconds, sr_fits=self.distiller.fitted,
                    is_rollouts=self.is_rollouts)
+        if self.distiller.tuned is not None:
+            out["sr_tune"] = self.distiller.tuned
         return out
 
     def save(self, out_dir: str | Path | None = None) -> None:
         super().save(out_dir)
-        if self.distiller.policy is not None:
+        if self.symbolic_policy is not None:
             write_json(self._files(out_dir).path / "policy.json",
-                       self.distiller.policy.to_json())
+                       self.symbolic_policy.to_json())
 
     def _load_extra(self, run_dir: Path) -> None:
         path = run_dir / "policy.json"

@@ -34,7 +34,9 @@ from sreinforce.runio import write_json
 class SReinforce(Agent):
     """REINFORCE plus periodic distillation into formulas and importance-sampled episodes.
 
-    After ``learn``, ``agent.symbolic_policy`` is the latest fitted :class:`SymbolicPolicy`.
+    After ``learn``, ``agent.symbolic_policy`` is the latest fitted :class:`SymbolicPolicy`
+    (its constants tuned on return with ``sr_tune_evaluations``); one set by hand is sampled
+    from in the IS window.
     """
 
     algo = "s-reinforce"
@@ -47,17 +49,18 @@ class SReinforce(Agent):
 
     @property
     def symbolic_policy(self) -> SymbolicPolicy | None:
-        return self.distiller.policy
+        return self.distiller.deployed
 
     @symbolic_policy.setter
     def symbolic_policy(self, policy: SymbolicPolicy | None) -> None:
-        self.distiller.policy = policy
+        d = self.distiller
+        d.policy, d.tuned, d.tuned_expressions, d.tuned_policy = policy, None, None, None
 
     # --- Algorithm 1 --------------------------------------------------------------------
     def _sampler(self, episode: int) -> tuple[str, Any]:
         self.distiller.install_due(episode)
-        if self.schedule.in_formula_window(episode) and self.symbolic_policy is not None:
-            return "sym", self.symbolic_policy
+        if self.schedule.in_formula_window(episode) and self.distiller.policy is not None:
+            return "sym", self.distiller.policy
         return super()._sampler(episode)
 
     def _loss(self, traj: Trajectory, logp: torch.Tensor, g: torch.Tensor, sampler: str
@@ -99,6 +102,8 @@ class SReinforce(Agent):
             out["expressions"] = {k: str(e) for k, e in self.symbolic_policy.expressions.items()}
         out.update(sr_seconds=self.distiller.seconds, sr_fits=self.distiller.fitted,
                    is_episodes=self.n_is_episodes)
+        if self.distiller.tuned is not None:
+            out["sr_tune"] = self.distiller.tuned
         return out
 
     def _open_logs(self, run: RunDir) -> None:
@@ -121,5 +126,5 @@ class SReinforce(Agent):
 
     def _load_extra(self, run_dir: Path) -> None:
         path = run_dir / "policy.json"
-        if path.exists():
+        if path.exists() and self.distiller.policy is None:  # no checkpoint: model.pt only
             self.symbolic_policy = load_policy(path)

@@ -101,6 +101,11 @@ class Distiller:
     ``select(expressions, fronts, X, Y)``: where given, picks the formulas installed from each
     output's Pareto front (the fit's own choices, the fronts, the fit's states and targets;
     S-PPO and S-REINFORCE pass selection by return, `algorithms.formulas.return_selector`).
+    ``tune(expressions) -> (expressions, report)``: where given, :meth:`finish` hands it the
+    formulas a training call ends with; what it returns is :attr:`deployed` (report:
+    ``tuned``) until the next install, while ``policy`` stays the installed fit, so a run
+    extended later trains on what one long run would (S-PPO and S-REINFORCE pass constants
+    tuned on return, `algorithms.formulas.return_tuner`).
     """
 
     def __init__(self, schedule: Schedule, outputs: Sequence[str],
@@ -111,12 +116,17 @@ class Distiller:
                  metrics: Callable[[Fit], dict[str, Any]] | None = None,
                  metric_columns: Sequence[str] = (), clock: str = "t",
                  keep_history: bool = False, select: Callable[..., dict[str, Expression]]
+                 | None = None, tune: Callable[[dict[str, Expression]],
+                                               tuple[dict[str, Expression], dict[str, Any]]]
                  | None = None) -> None:
         self.schedule, self.outputs = schedule, list(outputs)
         self.params, self.seed, self.policy_factory = params, seed, policy_factory
         self.targets, self.warm_start, self.metrics = targets, warm_start, metrics
         self.metric_columns, self.clock = tuple(metric_columns), clock
-        self.select = select
+        self.select, self.tune = select, tune
+        self.tuned: dict[str, Any] | None = None  # tune's report since the latest install
+        self.tuned_expressions: dict[str, Expression] | None = None
+        self.tuned_policy: Any = None
         self.policy: Any = None
         self.expressions: dict[str, Expression] | None = None
         self.log: CsvLog | None = None
@@ -190,6 +200,7 @@ class Distiller:
             fronts = [[Expression.from_json(w) for w in r["warm"] or []] for r in results]
             exprs = self.select(exprs, fronts, X, Y)
         self.expressions, self.policy = exprs, self.policy_factory(exprs)
+        self.tuned = self.tuned_expressions = self.tuned_policy = None
         fit = Fit(t, X, Y, exprs, self.policy, seconds=seconds, info=info)
         if self.log is not None or self.history is not None:
             self._record(fit)
@@ -215,12 +226,24 @@ class Distiller:
     def finish(self, last: int | None = None) -> None:
         """Install the fit of step ``last`` if it is pending (``None``: every pending fit, in
         order), then stop the worker. A fit older than ``last`` whose turn never came is
-        dropped: it would have been installed at a step that did not happen."""
+        dropped: it would have been installed at a step that did not happen. Then, with
+        ``tune`` and a fit installed since the last tune, the installed formulas are tuned."""
         for t in sorted(self._data):
             if last is None or t == last:
                 self.install(t)
         self._fitter.close()
         self._data.clear()
+        if self.tune is not None and self.expressions is not None and self.tuned is None:
+            start = time.perf_counter()
+            self.tuned_expressions, self.tuned = self.tune(self.expressions)
+            self.tuned_policy = self.policy_factory(self.tuned_expressions)
+            self.wait_seconds += time.perf_counter() - start
+
+    @property
+    def deployed(self) -> Any:
+        """The policy a run ends with: the tuned formulas since the latest install, else the
+        installed ones."""
+        return self.tuned_policy if self.tuned_policy is not None else self.policy
 
     def pop_wait_seconds(self) -> float:
         """Seconds spent on SR in the loop (submitting, waiting, installing) since the last
@@ -249,7 +272,10 @@ class Distiller:
                 "window": [t(o) for o in self._window],
                 "since_fit": [t(o) for o in self._since_fit], "data": data,
                 "pending": pending, "sr_seconds": self.seconds, "sr_fits": self.fitted,
-                "history": json.dumps(self.history)}
+                "history": json.dumps(self.history), "tuned": json.dumps(self.tuned),
+                "tuned_expressions": json.dumps(
+                    {k: e.to_json() for k, e in self.tuned_expressions.items()}
+                    if self.tuned_expressions else None)}
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         """Restore :meth:`state_dict`'s output (and S-REINFORCE's pre-0.2 checkpoint form)."""
@@ -282,6 +308,11 @@ class Distiller:
         self._data = {s: d for s, d in self._data.items() if self._fitter.has(s)}
         self.seconds = float(state["sr_seconds"])
         self.fitted = int(state["sr_fits"])
+        self.tuned = json.loads(state.get("tuned", "null"))
+        tuned = json.loads(state.get("tuned_expressions", "null"))
+        self.tuned_expressions = None if tuned is None else {
+            k: Expression.from_json(tuned[k]) for k in self.outputs if k in tuned}
+        self.tuned_policy = None if tuned is None else self.policy_factory(self.tuned_expressions)
         history = json.loads(state.get("history", "null"))
         if self.history is not None:
             self.history = history or []

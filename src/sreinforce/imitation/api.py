@@ -18,12 +18,12 @@ from typing import Any
 import numpy as np
 
 from sreinforce.algorithms.select import returns
+from sreinforce.algorithms.tune import tune_constants
 from sreinforce.errors import UserError
 from sreinforce.imitation.dagger import VAL_SEED_BASE, run_dagger
 from sreinforce.imitation.names import observation_names, renamed
 from sreinforce.imitation.refine import refine_formulas
 from sreinforce.imitation.teachers import Teacher, load_teacher, teacher_from_agent
-from sreinforce.imitation.tune import tune_constants
 from sreinforce.imitation.viper import check_viper
 from sreinforce.policies.symbolic import SymbolicPolicy, output_names
 from sreinforce.symbolic.expression import Expression

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from sreinforce.algorithms.select import MakePolicy, folded, returns
-from sreinforce.imitation.tune import constants, tune_constants
+from sreinforce.algorithms.tune import constants, tune_constants
 from sreinforce.symbolic.expression import Call, Const, Expression, Node, Var
 from sreinforce.symbolic.functions import FUNCTIONS
 
