@@ -158,7 +158,7 @@ def test_eval_callback_on_s_ppo_keeps_the_best_and_leaves_the_bytes_alone(tmp_pa
     from sreinforce.algorithms.callbacks import VALIDATION_SEED_BASE
     from sreinforce.algorithms.s_ppo import SPPO
 
-    kw = dict(PPO_QUICK, total_steps=1536, **PPO_SR)
+    kw = dict(PPO_QUICK, total_steps=1536, sr_tune_evaluations=0, **PPO_SR)
     for name, cb in (("plain", None), ("eval", [EvalCallback(2, episodes=2),
                                                  lambda agent, row: True])):
         SPPO.from_preset("ppo-cartpole", seed=1, **kw).learn(out=tmp_path / name,

@@ -224,7 +224,8 @@ def test_s_ppo_cartpole_formula_beats_random_3x(tmp_path):
     out = tmp_path / "s"
     agent = SPPO.from_preset("ppo-cartpole", seed=0, total_steps=20_000, sr_start=20,
                              sr_every=10, is_start=30, is_stop=60, sr_population=300,
-                             sr_warm_population=200, eval_episodes=20)
+                             sr_warm_population=200, eval_episodes=20,
+                             sr_tune_evaluations=8, sr_tune_episodes=5)
     agent.learn(out=out, progress=False)
     env = make_env("CartPole-v1")
     random = evaluate(env, RandomPolicy(), 20, greedy=False)["mean"]
@@ -233,6 +234,9 @@ def test_s_ppo_cartpole_formula_beats_random_3x(tmp_path):
     s = json.loads((out / "summary.json").read_text())
     assert s["symbolic_eval_greedy"]["mean"] == formula and s["is_rollouts"] == 4
     assert (out / "policy.json").exists()
+    tuned = s["sr_tune"]  # the preset's end-of-run tuning, on a small budget
+    assert tuned["seeds"] == [40000 + i for i in range(5)] and tuned["evaluations"] >= 1
+    assert tuned["return_after"] >= tuned["return_before"]
     samplers = [r.split(",")[2] for r in (out / "updates.csv").read_text().splitlines()[1:]]
     assert [i + 1 for i, x in enumerate(samplers) if x == "sym"] == [30, 40, 50, 60]
     # the exported formula runs alone on raw observations
@@ -308,7 +312,8 @@ def test_s_ppo_formula_on_a_share_of_the_envs(tmp_path):
     agent = SPPO.from_preset("ppo-cartpole", seed=0, total_steps=8192, sr_start=8,
                              sr_every=4, is_start=12, is_stop=28, sr_population=100,
                              sr_warm_population=50, sr_generations=3, eval_episodes=2,
-                             is_envs=3, is_ratio="decoupled", sr_sync=True)
+                             is_envs=3, is_ratio="decoupled", sr_sync=True,
+                             sr_tune_evaluations=0)
     agent.learn(out=out, progress=False)
     rows = list(csv.DictReader((out / "metrics.csv").open()))
     sym = {int(r["env"]) for r in rows if r["sampler"] == "sym"}

@@ -465,15 +465,20 @@ PRESETS: dict[str, dict[str, Any]] = {
 # formulas -81.4 -> -76.7, CartPole's seed 3 498.6 -> 500); for Pendulum also 200 CMA-ES
 # evaluations x 50 episodes instead of 40 x 20 (S-PPO's final formulas -187.6 -> -160.5, PPO's
 # -215.4 -> -169.6; results/distill's Pendulum teacher -167.7 -> -143.9 on 300 episodes).
+# S-PPO tunes the constants of the formula a run ends with (120 CMA-ES evaluations of 30
+# greedy episodes, CartPole 100: on 30 every candidate balanced and the formula still fell on
+# 4 of 100 evaluation episodes), measured on the runs of results/ppo/online-selection's preset
+# rows (results/ppo/online-tuning/README.md).
 _PPO = dict(algo="ppo", hidden=(64, 64), activation="tanh", lr=3e-4, checkpoint_every=10,
             sr_population=1000, sr_generations=20, sr_warm_population=500,
-            sr_warm_generations=5, sr_tournament=20, sr_max_length=25, sr_parsimony=0.001)
+            sr_warm_generations=5, sr_tournament=20, sr_max_length=25, sr_parsimony=0.001,
+            sr_tune_evaluations=120, sr_tune_episodes=30)
 PRESETS.update({
     "ppo-cartpole": dict(_PPO, env="CartPole-v1", total_steps=100_000, n_envs=8, n_steps=32,
                          batch_size=256, gae_lambda=0.8, gamma=0.98, n_epochs=20, ent_coef=0.0,
                          lr=1e-3, anneal_lr=True, clip_range=0.2, anneal_clip=True,
                          sr_start=100, sr_every=10, is_start=150, is_stop=350,
-                         sr_functions=("add", "sub", "mul", "div"),
+                         sr_functions=("add", "sub", "mul", "div"), sr_tune_episodes=100,
                          final_distill_weights="viper", final_distill_val_episodes=100,
                          final_distill_select_episodes=30),
     "ppo-acrobot": dict(_PPO, env="Acrobot-v1", total_steps=1_000_000, n_envs=16, n_steps=256,
