@@ -14,6 +14,7 @@ a :class:`SymbolicPolicy` is built for an agent.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -154,6 +155,7 @@ def return_tuner(config: Config, make_env: Callable[[], Any],
     validation = [TUNE_VALIDATION_SEED_BASE + i for i in range(n)]
 
     def tune(exprs: dict[str, Expression]) -> tuple[dict[str, Expression], dict[str, Any]]:
+        clock = time.perf_counter()
         env = make_env()
         names = [k for k in exprs if not k.startswith("sigma")]
         start = [folded(exprs[k]) for k in names]
@@ -168,7 +170,8 @@ def return_tuner(config: Config, make_env: Callable[[], Any],
         env.close()
         kept = after > before
         report = {**report, "validation_seeds": validation, "validation_before": before,
-                  "validation_after": after, "kept": kept}
+                  "validation_after": after, "kept": kept,
+                  "seconds": time.perf_counter() - clock}  # CMA-ES and validation
         if not kept:
             return exprs, report
         return {**exprs, **dict(zip(names, tuned, strict=True))}, report
