@@ -5,9 +5,11 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 import torch
 
 from sreinforce.cli import main
+from sreinforce.errors import UserError
 from sreinforce.experiments.plan import Job, check_finished
 from sreinforce.policies.symbolic import SymbolicPolicy
 
@@ -75,6 +77,16 @@ def test_a_run_is_finished_only_once_its_final_distillation_is_written(tmp_path)
     old = {k: v for k, v in plain.items() if not k.startswith("final_distill")}
     (tmp_path / "config.json").write_text(json.dumps({"config": old}))
     check_finished([Job("ppo-cartpole", "ppo", 0, str(tmp_path), plain)])
+    # a run made before the presets tuned S-PPO's formula: PPO never reads sr_tune_*, an
+    # S-PPO run made without it would mix results
+    untuned = {k: v for k, v in plain.items() if not k.startswith("sr_tune")}
+    (tmp_path / "config.json").write_text(json.dumps({"config": untuned}))
+    check_finished([Job("ppo-cartpole", "ppo", 0, str(tmp_path), plain)])
+    s_ppo = from_preset("ppo-cartpole", algo="s-ppo").to_dict()
+    (tmp_path / "config.json").write_text(json.dumps({"config": dict(
+        {k: v for k, v in s_ppo.items() if not k.startswith("sr_tune")})}))
+    with pytest.raises(UserError, match="sr_tune_episodes, sr_tune_evaluations differ"):
+        check_finished([Job("ppo-cartpole", "s-ppo", 0, str(tmp_path), s_ppo)])
 
 
 def test_final_distill_with_a_function_operon_lacks_is_refused(tmp_path, capsys):

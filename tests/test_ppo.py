@@ -276,6 +276,15 @@ def test_s_ppo_with_online_selection_and_tuning_resumes_like_one_long_run(tmp_pa
     tuned = [json.loads((d / "summary.json").read_text())["sr_tune"] for d in (short, long)]
     assert tuned[0] == tuned[1] | {"seconds": tuned[0]["seconds"]}
     assert tuned[0]["evaluations"] == 4 and tuned[0]["seeds"] == [40000]
+    from sreinforce.algorithms import load  # a loaded run deploys the tuned formula
+
+    agent = load(long)
+    deployed = agent.symbolic_policy
+    assert tuned[0]["kept"] and deployed is not agent.distiller.policy  # training's own fit
+    assert json.loads(json.dumps(deployed.to_json())) == json.loads(
+        (long / "policy.json").read_text())
+    assert {k: str(e) for k, e in deployed.expressions.items()} == json.loads(
+        (long / "summary.json").read_text())["expressions"]
 
 
 def test_iqm_bootstrap_and_paired_difference():

@@ -422,6 +422,8 @@ def regressor_params(config: Config, warm: bool) -> dict[str, Any]:
                 polish=config.sr_polish)
 
 
+SR_TUNE_FIELDS = ("sr_tune_evaluations", "sr_tune_episodes")
+"""Read by S-PPO and S-REINFORCE only (a ppo preset sets them for its S-PPO runs)."""
 PPO_FIELDS = ("total_steps", "n_envs", "vector_env", "n_steps", "batch_size", "n_epochs",
               "gae_lambda", "clip_range", "anneal_clip", "clip_range_vf", "vf_coef",
               "max_grad_norm", "normalize_advantage", "target_kl", "normalize_obs",

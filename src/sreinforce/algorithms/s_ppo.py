@@ -33,8 +33,8 @@ from sreinforce.algorithms.rundir import RunDir
 from sreinforce.config import regressor_params
 from sreinforce.distill import Distiller, Fit, Schedule
 from sreinforce.policies.actor_critic import LOG_2PI, categorical_draw
-from sreinforce.policies.symbolic import SymbolicPolicy
-from sreinforce.runio import read_json, write_json
+from sreinforce.policies.symbolic import SymbolicPolicy, load_policy
+from sreinforce.runio import write_json
 from sreinforce.symbolic.expression import Expression
 
 
@@ -199,5 +199,7 @@ class SPPO(PPO):
 
     def _load_extra(self, run_dir: Path) -> None:
         path = run_dir / "policy.json"
-        if path.exists() and self.distiller.policy is None:
-            self.distiller.policy = SymbolicPolicy.from_json(read_json(path))
+        if path.exists():  # read (a damaged file is an error) even beside a checkpoint,
+            policy = load_policy(path)  # whose installed fit and tuned formula come first
+            if self.distiller.policy is None:  # no checkpoint: model.pt only
+                self.distiller.policy = policy

@@ -126,5 +126,7 @@ class SReinforce(Agent):
 
     def _load_extra(self, run_dir: Path) -> None:
         path = run_dir / "policy.json"
-        if path.exists() and self.distiller.policy is None:  # no checkpoint: model.pt only
-            self.symbolic_policy = load_policy(path)
+        if path.exists():  # read (a damaged file is an error) even beside a checkpoint,
+            policy = load_policy(path)  # whose installed fit and tuned formula come first
+            if self.distiller.policy is None:  # no checkpoint: model.pt only
+                self.symbolic_policy = policy

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sreinforce.config import ALGOS, PRESETS, Config, from_preset
+from sreinforce.config import ALGOS, PRESETS, SR_TUNE_FIELDS, Config, from_preset
 from sreinforce.errors import UserError
 from sreinforce.runio import read_json
 
@@ -137,7 +137,8 @@ def check_finished(jobs: list[Job]) -> None:
 
         recorded = Config.from_dict(read_json(Path(job.out) / "config.json")["config"]).to_dict()
         planned = json.loads(json.dumps(job.config))
-        for f in FIELDS:
+        ignored = FIELDS if job.algo in ("s-ppo", "s-reinforce") else FIELDS + SR_TUNE_FIELDS
+        for f in ignored:  # sr_tune_*: only the distilling learners read them
             recorded.pop(f, None)
             planned.pop(f, None)
         if recorded != planned:
