@@ -84,3 +84,50 @@ def test_designs_have_their_widths_and_agree_on_the_fingerprint_part():
     np.testing.assert_array_equal(tracker.vector, states["grammar"][-1])
     with pytest.raises(ValueError, match="state design"):
         StateTracker("smiles")
+
+
+@pytest.mark.parametrize("prefix, allowed, refused", [
+    ("", "Cc[", ">()1=%"),
+    ("c1ccc(", "Cc[", ">)1="),              # a branch needs an atom first
+    ("c1ccc(C", ")1=(", ">"),               # open branch and ring: no end
+    ("c1ccccc1", ">(=2", ")"),              # all closed: the end is legal
+    ("C1", "2=(", "1>"),                    # no ring bond from an atom to itself
+    ("C=", "1C[", ">()="),                  # a bond symbol wants an atom or a ring label
+    ("C[nH", "]+@H", ">()["),               # inside a bracket atom
+    ("C%", "12", "C>("),                    # a two-digit ring label
+    ("C", "l>(", "r]H"),                    # Cl continues C; no r after C
+])
+def test_grammar_mask_on_hand_written_prefixes(prefix, allowed, refused):
+    from sreinforce.chem.grammar import allowed_next
+    from sreinforce.chem.vocab import INDEX
+
+    g = GrammarTracker()
+    for ch in prefix:
+        g.push(ch)
+    ok = allowed_next(g)
+    assert all(ok[INDEX[c]] for c in allowed), prefix
+    assert not any(ok[INDEX[c]] for c in refused), prefix
+    assert not ok[INDEX["<"]] and not ok[INDEX["\n"]]
+
+
+def test_grammar_masked_samples_never_break_the_syntax():
+    import torch
+    from rdkit import Chem, RDLogger
+
+    from sreinforce.chem import weights
+    from sreinforce.chem.train import finished_smiles
+
+    RDLogger.DisableLog("rdApp.*")
+    model, _ = weights.generator(None)
+    plain = [finished_smiles(r[m]) for r, m in zip(*model.sample(
+        200, torch.Generator().manual_seed(3)), strict=True)]
+    masked = [finished_smiles(r[m]) for r, m in zip(*model.sample(
+        200, torch.Generator().manual_seed(3), grammar=True), strict=True)]
+
+    def broken(smiles):
+        return sum(Chem.MolFromSmiles(s, sanitize=False) is None for s in smiles if s)
+
+    # unmasked, some 15% leave a ring or branch open (10,000 samples: 15.1%); masked, what
+    # ends parses but for rare cases the mask leaves to RDKit (10,000 samples: 0.24%)
+    assert broken(plain) >= 10
+    assert broken(masked) <= 4 and sum(bool(s) for s in masked) >= 150

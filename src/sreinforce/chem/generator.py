@@ -17,7 +17,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from sreinforce.chem import checkpoint
-from sreinforce.chem.vocab import END_ID, N_TOKENS, START_ID
+from sreinforce.chem.vocab import END_ID, N_TOKENS, START_ID, TOKENS
 
 
 @dataclass
@@ -102,13 +102,20 @@ class StackGRU(nn.Module):
         return -self.token_logp(ids, mask).sum() / mask[:, 1:].sum()
 
     @torch.no_grad()
-    def sample(self, n: int, generator: torch.Generator | None = None
+    def sample(self, n: int, generator: torch.Generator | None = None, grammar: bool = False
                ) -> tuple[np.ndarray, np.ndarray]:
         """``n`` sequences sampled in one batch: ids (n, T) starting with ``<`` and a mask.
 
         The mask covers ``<`` through the first ``>``; a row that never emits ``>`` is cut at
-        ``max_length`` tokens (its SMILES is then treated as invalid by the callers).
+        ``max_length`` tokens (its SMILES is then treated as invalid by the callers). With
+        ``grammar``, each draw is from the softmax over the tokens `grammar.allowed_next`
+        permits (a sampling-time measurement: training does not use the mask yet).
         """
+        trackers = None
+        if grammar:
+            from sreinforce.chem.grammar import GrammarTracker
+
+            trackers = [GrammarTracker() for _ in range(n)]
         state = self.initial_state(n)
         token = torch.full((n,), START_ID, dtype=torch.long)
         ids = [token]
@@ -116,8 +123,16 @@ class StackGRU(nn.Module):
         masks = [alive.clone()]
         for _ in range(self.config.max_length + 1):
             logits, state = self.step(token, state)
+            if trackers is not None:
+                from sreinforce.chem.grammar import allowed_next
+
+                allowed = torch.from_numpy(np.stack([allowed_next(t) for t in trackers]))
+                logits = logits.masked_fill(~allowed, float("-inf"))
             token = torch.multinomial(F.softmax(logits, dim=-1), 1, generator=generator)[:, 0]
             token = torch.where(alive, token, torch.full_like(token, END_ID))
+            if trackers is not None:
+                for i in torch.nonzero(alive & (token != END_ID))[:, 0].tolist():
+                    trackers[i].push(TOKENS[int(token[i])])
             ids.append(token)
             masks.append(alive.clone())
             alive = alive & (token != END_ID)

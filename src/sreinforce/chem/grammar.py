@@ -223,3 +223,54 @@ def _bracket_atom(text: str) -> tuple[str, bool, float, int]:
     valence = VALENCE.get(element, 0)
     valence = valence + charge if element in ("N", "O", "S", "P") else valence - abs(charge)
     return element, aromatic, float(valence), hydrogens
+
+
+_ID = {t: i for i, t in enumerate(TOKENS)}
+_DIGITS = [_ID[d] for d in "0123456789"]
+_ATOM_START = [_ID[c] for c in "BCFINOPSc" "nops"] + [_ID["["]]
+_BONDS = [_ID[c] for c in "-=#/\\"]
+
+
+def allowed_next(t: GrammarTracker) -> np.ndarray:
+    """Which of the 45 tokens may follow the prefix ``t`` has read without breaking the SMILES
+    syntax (a grammar mask): the end only with every branch and ring label closed, outside a
+    bracket and after an atom; ``)`` only inside a branch that holds an atom; ``(`` and ring
+    labels only after an atom or ring label; no ring label closed on the atom that opened it;
+    inside ``[...]`` no end, branch or ``[``; after ``%`` only digits; never ``<`` or newline.
+    Syntax only: valence and aromaticity stay RDKit's to judge."""
+    ok = np.zeros(len(TOKENS), dtype=bool)
+    if t.percent is not None:
+        ok[_DIGITS] = True
+        return ok
+    if t.bracket is not None:
+        ok[:] = True
+        ok[[_ID[START], _ID[END], _ID[NEWLINE], _ID["("], _ID[")"], _ID["["]]] = False
+        return ok
+    bondable = (t.current is not None and not t.pending
+                and (t.last.isalpha() or t.last in "])0123456789"))
+    ok[_ATOM_START] = True
+    if t.pending or t.last in "(." or t.last == START:  # an atom must come next
+        if t.pending and t.current is not None and t.last not in "(.":
+            ok[_DIGITS] = True  # a bond symbol may precede a ring label: C=1
+            ok[_ID["%"]] = True
+        return ok
+    if bondable:
+        ok[_BONDS] = True
+        ok[_ID["."]] = True
+        ok[_ID["("]] = True
+        ok[_DIGITS] = True
+        ok[_ID["%"]] = True
+        for label, ring in t.rings.items():  # no ring bond from an atom to itself
+            if len(label) == 1 and ring.atoms_at_open == t.atoms:
+                ok[_ID[label]] = False
+        branch_atoms = (t.atoms - t.branches[-1][1]) if t.branches else 0
+        ok[_ID[")"]] = bool(t.branches) and branch_atoms > 0
+        ok[_ID[END]] = not t.branches and not t.rings
+    # letters that only continue an atom (l of Cl, r of Br, e/i of Se/Si inside brackets)
+    ok[_ID["l"]] = t.last == "C"
+    ok[_ID["r"]] = t.last == "B"
+    ok[[_ID["e"], _ID["i"]]] = False
+    ok[[_ID["A"], _ID["H"]]] = False
+    ok[[_ID["+"], _ID["@"]]] = False
+    ok[[_ID[START], _ID[NEWLINE], _ID["]"]]] = False
+    return ok
