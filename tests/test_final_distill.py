@@ -77,16 +77,19 @@ def test_a_run_is_finished_only_once_its_final_distillation_is_written(tmp_path)
     old = {k: v for k, v in plain.items() if not k.startswith("final_distill")}
     (tmp_path / "config.json").write_text(json.dumps({"config": old}))
     check_finished([Job("ppo-cartpole", "ppo", 0, str(tmp_path), plain)])
-    # a run made before the presets tuned S-PPO's formula: PPO never reads sr_tune_*, an
-    # S-PPO run made without it would mix results
+    # a run made before the presets tuned S-PPO's formula: PPO never reads sr_tune_*; an
+    # S-PPO run is not finished (only its tuning is redone), and not a clash either
     untuned = {k: v for k, v in plain.items() if not k.startswith("sr_tune")}
     (tmp_path / "config.json").write_text(json.dumps({"config": untuned}))
     check_finished([Job("ppo-cartpole", "ppo", 0, str(tmp_path), plain)])
+    assert Job("ppo-cartpole", "ppo", 0, str(tmp_path), plain).finished()
     s_ppo = from_preset("ppo-cartpole", algo="s-ppo").to_dict()
     (tmp_path / "config.json").write_text(json.dumps({"config": dict(
         {k: v for k, v in s_ppo.items() if not k.startswith("sr_tune")})}))
-    with pytest.raises(UserError, match="sr_tune_episodes, sr_tune_evaluations differ"):
-        check_finished([Job("ppo-cartpole", "s-ppo", 0, str(tmp_path), s_ppo)])
+    check_finished([Job("ppo-cartpole", "s-ppo", 0, str(tmp_path), s_ppo)])
+    assert not Job("ppo-cartpole", "s-ppo", 0, str(tmp_path), s_ppo).finished()
+    with pytest.raises(UserError, match="n_steps differ"):  # other fields still clash
+        check_finished([Job("ppo-cartpole", "s-ppo", 0, str(tmp_path), dict(s_ppo, n_steps=64))])
 
 
 def test_final_distill_with_a_function_operon_lacks_is_refused(tmp_path, capsys):
@@ -124,3 +127,35 @@ def test_bad_final_distill_weights_get_one_line(tmp_path, capsys):
                  "--final-distill-weights", "viper", "--out", str(tmp_path / "y")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "needs a critic" in err[0] and not (tmp_path / "y").exists()
+
+
+def test_experiment_redoes_only_the_tuning_when_its_settings_change(tmp_path):
+    """An S-PPO run trained without tuning, planned with it: `run_job` tunes the trained run's
+    formula (no training: the logs keep their bytes) and gives what one run with the settings
+    gives."""
+    from sreinforce.config import from_preset
+    from sreinforce.experiments.executors import run_job
+
+    kw = dict(algo="s-ppo", seed=3, total_steps=2048, n_envs=2, n_steps=128, n_epochs=1,
+              sr_start=2, sr_every=2, is_start=4, is_stop=6, sr_population=40,
+              sr_generations=2, sr_warm_population=30, sr_warm_generations=1, sr_sync=True,
+              eval_episodes=2)
+    plain = from_preset("ppo-pendulum", **kw, sr_tune_evaluations=0).to_dict()
+    tuned = from_preset("ppo-pendulum", **kw, sr_tune_evaluations=6,
+                        sr_tune_episodes=2).to_dict()
+    run_job(Job("ppo-pendulum", "s-ppo", 3, str(tmp_path / "a"), plain))
+    logs = {f: (tmp_path / "a" / f).read_bytes() for f in ("metrics.csv", "updates.csv",
+                                                            "sr_fits.csv")}
+    job = Job("ppo-pendulum", "s-ppo", 3, str(tmp_path / "a"), tuned)
+    check_finished([job])
+    assert not job.finished()
+    run_job(job)
+    assert job.finished()
+    assert all((tmp_path / "a" / f).read_bytes() == b for f, b in logs.items())
+    run_job(Job("ppo-pendulum", "s-ppo", 3, str(tmp_path / "b"), tuned))  # one run, tuned
+    a, b = (json.loads((tmp_path / d / "summary.json").read_text()) for d in "ab")
+    assert a["sr_tune"] == b["sr_tune"] | {"seconds": a["sr_tune"]["seconds"]}
+    assert a["expressions"] == b["expressions"]
+    assert a["symbolic_eval_greedy"] == b["symbolic_eval_greedy"]
+    assert (tmp_path / "a" / "policy.json").read_bytes() == \
+        (tmp_path / "b" / "policy.json").read_bytes()

@@ -25,7 +25,13 @@ def run_job(job: Job) -> dict[str, Any]:
     from sreinforce.algorithms import load, registry
     from sreinforce.algorithms.rundir import CHECKPOINT, load_config
     from sreinforce.config import Config
-    from sreinforce.imitation.final import finish, same_training
+    from sreinforce.imitation.final import (
+        final_current,
+        finish,
+        retune,
+        same_training,
+        tuning_current,
+    )
     from sreinforce.runio import read_json
 
     start = time.time()
@@ -34,8 +40,17 @@ def run_job(job: Job) -> dict[str, Any]:
     out = Path(job.out)
     agent = None
     if (out / "summary.json").exists() and same_training(load_config(out), config):
-        agent = load(out)  # trained; only the final distillation is missing
+        # trained; the final distillation or the formula's tuning is missing or outdated
+        distil = not final_current(out, job.config)
+        agent = load(out)
         agent.config = config
+        if not tuning_current(out, job.config):
+            retune(agent, out)
+        if distil:
+            finish(agent, out)
+        summary = read_json(out / "summary.json")
+        return {"name": job.name, "start": start, "end": time.time(),
+                "host": platform.node(), "final_return": summary["final_return"]}
     elif (out / CHECKPOINT).exists() and load_config(out) == config:
         try:
             agent = cls.resume(out)

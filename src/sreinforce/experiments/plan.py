@@ -126,19 +126,20 @@ def plan(presets: list[str], seeds: int | list[int], algos: list[str], variants:
 
 
 def check_finished(jobs: list[Job]) -> None:
-    """A finished run must have been made with the planned config, else results would mix."""
+    """A trained run (summary.json) must have been made with the planned config, else results
+    would mix (or a run left to distil or tune would be trained again over it)."""
     for job in jobs:
-        if not job.finished():
+        if not (Path(job.out) / "summary.json").exists():
             continue
         # through Config: a field added since the run was made reads as its default; the
-        # final_distill_* fields are left out (finished() already holds them to the plan
-        # where the plan distils; where it does not, they do not matter)
+        # final_distill_* and sr_tune_* fields are left out (finished() already holds them
+        # to the plan where the plan distils or tunes; where it does not, they do not matter:
+        # both act after training, and `run_job` redoes only them)
         from sreinforce.imitation.final import FIELDS
 
         recorded = Config.from_dict(read_json(Path(job.out) / "config.json")["config"]).to_dict()
         planned = json.loads(json.dumps(job.config))
-        ignored = FIELDS if job.algo in ("s-ppo", "s-reinforce") else FIELDS + SR_TUNE_FIELDS
-        for f in ignored:  # sr_tune_*: only the distilling learners read them
+        for f in FIELDS + SR_TUNE_FIELDS:  # finished() holds these to the plan
             recorded.pop(f, None)
             planned.pop(f, None)
         if recorded != planned:

@@ -93,21 +93,81 @@ from a plan in these alone needs no retraining, only `finish`."""
 
 
 def same_training(recorded: Any, planned: Any) -> bool:
-    """Whether two Configs train the same run (they may differ in `FIELDS` only)."""
-    return recorded.replace(**{f: getattr(planned, f) for f in FIELDS}) == planned
+    """Whether two Configs train the same run (they may differ in `FIELDS` and the sr_tune_*
+    fields only: both act after the last update)."""
+    from sreinforce.config import SR_TUNE_FIELDS
+
+    return recorded.replace(**{f: getattr(planned, f) for f in FIELDS + SR_TUNE_FIELDS}) \
+        == planned
 
 
 def finished(run_dir: str | Path, config: Any) -> bool:
-    """summary.json exists and, where the config asks for a final distillation, holds one
-    made with the planned final_distill_* settings (else only `finish` is left to run)."""
+    """summary.json exists, its formula was tuned with the planned sr_tune_* settings (S-PPO,
+    S-REINFORCE; else only `retune` is left to run) and, where the config asks for a final
+    distillation, it holds one made with the planned final_distill_* settings (else only
+    `finish` is left to run)."""
+    if not (Path(run_dir) / "summary.json").exists():
+        return False
+    return tuning_current(run_dir, config) and final_current(run_dir, config)
+
+
+def _recorded(run_dir: str | Path) -> Any:
     from sreinforce.config import Config
 
-    path = Path(run_dir) / "summary.json"
-    if not path.exists():
-        return False
+    return Config.from_dict(read_json(Path(run_dir) / "config.json")["config"])
+
+
+def final_current(run_dir: str | Path, config: Any) -> bool:
+    """No final distillation planned, or summary.json holds one made with the planned
+    final_distill_* settings."""
     if not config.get("final_distill", False):
         return True
-    if SUMMARY_KEY not in read_json(path):
+    if SUMMARY_KEY not in read_json(Path(run_dir) / "summary.json"):
         return False
-    recorded = Config.from_dict(read_json(Path(run_dir) / "config.json")["config"])
+    recorded = _recorded(run_dir)
     return all(getattr(recorded, f) == config.get(f) for f in FIELDS)
+
+
+def tuning_current(run_dir: str | Path, config: Any) -> bool:
+    """A learner that does not tune its formula, or the run's was tuned with the planned
+    sr_tune_* settings."""
+    from sreinforce.config import SR_TUNE_FIELDS
+
+    if config.get("algo") not in TUNING_ALGOS:
+        return True
+    recorded = _recorded(run_dir)
+    return all(getattr(recorded, f) == config.get(f) for f in SR_TUNE_FIELDS)
+
+
+TUNING_ALGOS = ("s-ppo", "s-reinforce")
+
+
+def retune(agent: Any, run_dir: str | Path) -> dict[str, Any] | None:
+    """Redo the end-of-run tuning of a trained S-PPO / S-REINFORCE ``agent`` with its config's
+    sr_tune_* settings, without training (the tuning reads the installed fit only, so the
+    result is what training with these settings gives); rewrites policy.json, model.pt,
+    the checkpoint, config.json and summary.json's formula keys. Returns the tuning report."""
+    from sreinforce.algorithms.formulas import return_tuner
+
+    run_dir = Path(run_dir)
+    d = agent.distiller
+    if d.expressions is None:
+        return None
+    d.tune = return_tuner(agent.config, agent.make_env, d.policy_factory)
+    d.tuned = d.tuned_expressions = d.tuned_policy = None
+    if d.tune is not None:
+        d.finish(None)
+    agent.save(run_dir)
+    record = read_json(run_dir / "config.json")
+    record["config"] = agent.config.to_dict()
+    write_json(run_dir / "config.json", record)
+    policy = agent.symbolic_policy
+    summary = read_json(run_dir / "summary.json")
+    summary.update(symbolic_eval=agent.evaluate(greedy=False, policy=policy),
+                   symbolic_eval_greedy=agent.evaluate(greedy=True, policy=policy),
+                   expressions={k: str(e) for k, e in policy.expressions.items()})
+    summary.pop("sr_tune", None)
+    if d.tuned is not None:
+        summary["sr_tune"] = d.tuned
+    write_json(run_dir / "summary.json", summary)
+    return d.tuned
