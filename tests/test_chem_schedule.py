@@ -32,6 +32,8 @@ def test_set_schedule_and_release_are_kept():
     (["--lr", "inf"], "lr must be a finite number, got inf"),
     (["--gamma", "nan"], "gamma must be a finite number"),
     (["--seed", "-1"], "seed must be in 0..4294967295, got -1"),
+    (["--anchor-coef", "-1"], "anchor_coef must be >= 0 (0 = off), got -1.0"),
+    (["--anchor-coef", "1", "--anchor-draw", "0"], "anchor_draw must be >= 1, got 0"),
 ])
 def test_bad_chem_values_are_one_line_and_write_nothing(argv, needle, tmp_path, capsys):
     out = tmp_path / "r"

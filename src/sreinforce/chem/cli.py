@@ -190,6 +190,14 @@ def add_commands(sub) -> None:
                    help="--kl-coef weighs the sequence's log-ratio to the pretrained generator "
                         "in its reward (Sequence Tutor's KL-regularised objective) instead of a "
                         "per-token penalty in the loss")
+    p.add_argument("--anchor-coef", type=float, default=None,
+                   help="weight of a forward-KL anchor: the likelihood of the pretrained "
+                        "generator's own in-range molecules, each used once (not in ReLeaSE; "
+                        "default 0 = off)")
+    p.add_argument("--anchor-batch", type=int, default=None,
+                   help="anchor molecules per policy step, at most (default 10)")
+    p.add_argument("--anchor-draw", type=int, default=None,
+                   help="pretrained-generator samples per policy step to find them (default 30)")
     for flag, kind, text in _MEMORY_FLAGS:
         p.add_argument(flag, type=kind, default=None, help=text)
     p.add_argument("--state", choices=("grammar", "fingerprint", "grammar+fingerprint"),

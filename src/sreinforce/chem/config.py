@@ -49,6 +49,17 @@ class ReleaseConfig:
     reward, R_b - beta * sum_t log(pi_theta(x_t) / pi_prior(x_t)) on its sampled tokens, before
     the baseline (Jaques et al. 2017's Sequence Tutor, the KL-regularised objective whose
     optimum is pi_prior * exp(R / beta) / Z)."""
+    anchor_coef: float = 0.0
+    """Weight of a forward-KL anchor (not in ReLeaSE or the paper; 0 = off): each policy step
+    adds anchor_coef times the mean negative log-likelihood, per molecule, of up to
+    ``anchor_batch`` molecules the frozen pretrained generator samples that earn reward_in
+    and were not used as anchors before (`chem.anchor`). Its optimum alone is the prior
+    conditioned on the reward, with each molecule counted once: mass-covering, where the KL
+    penalty above is mode-seeking."""
+    anchor_batch: int = 10
+    """Anchor molecules per policy step (at most; the ones the draw finds)."""
+    anchor_draw: int = 30
+    """Molecules the pretrained generator samples per policy step to find the anchors."""
     repeat_limit: int = 0
     """Memory of the fine-tuning (not in ReLeaSE or the paper; 0 = off): a molecule (canonical
     SMILES) earns reward_in for its first ``repeat_limit`` in-range samples in policy steps;
@@ -154,7 +165,8 @@ class ReleaseConfig:
                 raise UserError(f"{name} must be >= 0 (0 = off), got {getattr(self, name)}")
         for name in ("n_iterations", "n_policy", "n_policy_replay", "n_to_generate", "eval_n",
                      "formula_n", "fcd_n",
-                     "max_tries", "sr_every", "sr_start", "sr_molecules",
+                     "max_tries", "sr_every", "sr_start", "sr_molecules", "anchor_batch",
+                     "anchor_draw",
                      "final_fit_generations"):
             if getattr(self, name) < 1:
                 raise UserError(f"{name} must be >= 1, got {getattr(self, name)}")
@@ -166,6 +178,8 @@ class ReleaseConfig:
             raise UserError(f"gamma must be in (0, 1], got {self.gamma}")
         if not (self.kl_coef >= 0 and math.isfinite(self.kl_coef)):
             raise UserError(f"kl_coef must be >= 0, got {self.kl_coef}")
+        if self.anchor_coef < 0:
+            raise UserError(f"anchor_coef must be >= 0 (0 = off), got {self.anchor_coef}")
         if not 0 < self.similarity_threshold <= 1:
             raise UserError(f"similarity_threshold must be in (0, 1], got "
                             f"{self.similarity_threshold}")

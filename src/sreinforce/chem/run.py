@@ -100,6 +100,8 @@ def run(config: ReleaseConfig, out: Path, generator: str | None = None,
         "finetune_seconds": result["seconds"], "total_seconds": time.time() - t0,
         "sample_molecules": [r["smiles"] for r in after_rows if r["valid"]][:20],
     }
+    if config.anchor_coef > 0:
+        summary["anchor_molecules"] = int(result["anchor_molecules"])
     if config.algo == "s-release" and result["policy"] is not None:
         from sreinforce.chem.vocab import TOKENS
 

@@ -23,6 +23,7 @@ import torch
 import torch.nn.functional as F
 
 from sreinforce.algorithms.losses import is_loss
+from sreinforce.chem.anchor import PriorAnchor
 from sreinforce.chem.config import ReleaseConfig
 from sreinforce.chem.generator import StackGRU
 from sreinforce.chem.reward import RepeatLimited, RewardFn
@@ -92,11 +93,13 @@ def prior_kl(full_logp: torch.Tensor, prior: StackGRU, ids: torch.Tensor,
 
 
 def policy_step(model: StackGRU, opt: torch.optim.Optimizer, batch: dict[str, Any],
-                config: ReleaseConfig, use_is: bool, prior: StackGRU | None = None
-                ) -> dict[str, float]:
+                config: ReleaseConfig, use_is: bool, prior: StackGRU | None = None,
+                anchor: list[np.ndarray] | None = None) -> dict[str, float]:
     """One policy-gradient step: L = -(1/B) sum_b sum_t w_bt log pi_theta (or its IS form),
     plus ``kl_coef`` times the batch's KL to ``prior`` when one is given (or, with
-    ``kl_reward``, minus kl_coef times each sequence's log-ratio to the prior in its reward)."""
+    ``kl_reward``, minus kl_coef times each sequence's log-ratio to the prior in its reward),
+    plus ``anchor_coef`` times the negative log-likelihood of the ``anchor`` molecules summed
+    over them and divided by ``anchor_batch`` (`chem.anchor`)."""
     ids, mask = pad_ids(batch["seqs"])
     ids_t, mask_t = torch.from_numpy(ids), torch.from_numpy(mask)
     logp, full_logp = model.token_logp(ids_t, mask_t, full=True)
@@ -126,6 +129,12 @@ def policy_step(model: StackGRU, opt: torch.optim.Optimizer, batch: dict[str, An
         kl = prior_kl(full_logp, prior, ids_t, torch.from_numpy(tmask)) / B
         loss = loss + config.kl_coef * kl
         stats["kl_prior"] = float(kl.detach())
+    if anchor:
+        a_ids, a_mask = pad_ids(anchor)
+        a_nll = -model.token_logp(torch.from_numpy(a_ids), torch.from_numpy(a_mask)).sum()
+        a_nll = a_nll / config.anchor_batch
+        loss = loss + config.anchor_coef * a_nll
+        stats["anchor_nll"] = float(a_nll.detach())
     opt.zero_grad()
     loss.backward()
     torch.nn.utils.clip_grad_norm_(model.parameters(), config.grad_clip)
@@ -198,23 +207,28 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
     gen = torch.Generator().manual_seed(config.seed)
     np_rng = np.random.default_rng(config.seed)
     opt = generator_lr_opt(model, config)
-    prior = None
-    if config.kl_coef > 0:
-        prior = copy.deepcopy(model).eval()
-        prior.requires_grad_(False)
+    prior, anchor = None, None
+    if config.kl_coef > 0 or config.anchor_coef > 0:
+        frozen = copy.deepcopy(model).eval()
+        frozen.requires_grad_(False)
+        prior = frozen if config.kl_coef > 0 else None
+        if config.anchor_coef > 0:
+            anchor = PriorAnchor(frozen, reward_fn, config)
     s_release = config.algo == "s-release"
     dist, fit_bounds = distiller(config) if s_release else (None, None)
     rows, start = [], time.time()
     policy_reward_fn = (RepeatLimited(reward_fn, config)
                         if config.repeat_limit or config.scaffold_bucket
                         or config.similarity_bucket else reward_fn)
-    csv = CsvLog(out / "iterations.csv", ITERATION_COLUMNS) if out else None
+    columns = ITERATION_COLUMNS + (("anchor_nll",) if anchor else ())
+    csv = CsvLog(out / "iterations.csv", columns) if out else None
     try:
         for it in range(1, config.n_iterations + 1):
             t0 = time.time()
             if s_release:
                 dist.install_due(it)  # the formulas fitted at it - sr_every
             policy_rewards, capped, is_stats, kls, recent = [], 0, {}, [], []
+            anchor_nll: list[float] = []
             for j in range(1, config.n_policy + 1):
                 use_is = (s_release and j == 1 and dist.schedule.in_formula_window(it)
                           and dist.policy is not None)
@@ -227,13 +241,16 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
                                      config.max_tries)
                 for group in opt.param_groups:
                     group["lr"] = step_lr(config, it, j)
-                stats = policy_step(model, opt, batch, config, use_is, prior)
+                stats = policy_step(model, opt, batch, config, use_is, prior,
+                                    anchor.draw() if anchor else None)
                 recent = (recent + [batch])[-math.ceil(config.sr_molecules
                                                         / config.n_policy_replay):]
                 policy_rewards.append(float(batch["rewards"].mean()))
                 capped += batch["capped"]
                 if "kl_prior" in stats:
                     kls.append(stats["kl_prior"])
+                if "anchor_nll" in stats:
+                    anchor_nll.append(stats["anchor_nll"])
                 if use_is:
                     is_stats = {k: stats[k] for k in stats if k.startswith("is_")}
                     is_stats["is_valid"] = float(np.mean(batch["rewards"] != 0))
@@ -250,6 +267,8 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
                    "capped": capped, "is_steps": int(bool(is_stats)), **is_stats,
                    "sr_wait_seconds": dist.pop_wait_seconds() if s_release else 0.0,
                    "kl_prior": float(np.mean(kls)) if kls else None}
+            if anchor:
+                row["anchor_nll"] = float(np.mean(anchor_nll)) if anchor_nll else None
             if monitor is not None:
                 row.update(monitor(model, it))
             row["seconds"] = time.time() - t0
@@ -272,4 +291,5 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
     return {"rows": rows, "fits": dist.history if dist else [], "policy": policy,
             "formulas": None if policy is None else policy.formulas,
             "seconds": time.time() - start,
-            "repeat_penalised": getattr(policy_reward_fn, "penalised", 0)}
+            "repeat_penalised": getattr(policy_reward_fn, "penalised", 0),
+            "anchor_molecules": len(anchor.used) if anchor else 0}
