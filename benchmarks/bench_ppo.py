@@ -35,8 +35,10 @@ def ours(preset: str, steps: int, seed: int, algo: str = "ppo") -> dict:
     from sreinforce.algorithms import registry
 
     # S-PPO's overhead is its loop's: the one-off tuning of the final formula's constants
-    # (the presets' sr_tune_evaluations, seconds in summary.json's sr_tune) is left out
-    extra = {"sr_tune_evaluations": 0} if algo == "s-ppo" else {}
+    # (the presets' sr_tune_evaluations, seconds in summary.json's sr_tune) is left out, and so
+    # are ppo-cartpole's selection episodes (sr_select_episodes 3: about 20 s of greedy formula
+    # episodes per 1e5-step run, results/ppo/README.md)
+    extra = {"sr_tune_evaluations": 0, "sr_select_episodes": 0} if algo == "s-ppo" else {}
     agent = registry()[algo].from_preset(preset, seed=seed, total_steps=steps, **extra)
     t0 = time.perf_counter()
     agent.learn(progress=False)

@@ -98,7 +98,8 @@ def test_bad_callbacks_are_user_errors(tmp_path):
 # --- PPO and S-PPO: the same hook on the update clock (8 envs x 32 steps = 256 per update) ---
 PPO_QUICK = dict(total_steps=2560, eval_episodes=2, checkpoint_every=0)
 PPO_SR = dict(sr_start=2, sr_every=2, is_start=4, is_stop=6, sr_population=60,
-              sr_generations=2, sr_warm_population=40, sr_warm_generations=1, sr_sync=True)
+              sr_generations=2, sr_warm_population=40, sr_warm_generations=1, sr_sync=True,
+              sr_select_episodes=0)
 
 
 def test_ppo_callback_false_stops_after_that_update_with_checkpoint_and_summary(tmp_path):

@@ -225,7 +225,8 @@ def test_s_ppo_cartpole_formula_beats_random_3x(tmp_path):
     agent = SPPO.from_preset("ppo-cartpole", seed=0, total_steps=20_000, sr_start=20,
                              sr_every=10, is_start=30, is_stop=60, sr_population=300,
                              sr_warm_population=200, eval_episodes=20,
-                             sr_tune_evaluations=8, sr_tune_episodes=5)
+                             sr_tune_evaluations=8, sr_tune_episodes=5,
+                             sr_select_episodes=0)
     agent.learn(out=out, progress=False)
     env = make_env("CartPole-v1")
     random = evaluate(env, RandomPolicy(), 20, greedy=False)["mean"]
@@ -322,7 +323,7 @@ def test_s_ppo_formula_on_a_share_of_the_envs(tmp_path):
                              sr_every=4, is_start=12, is_stop=28, sr_population=100,
                              sr_warm_population=50, sr_generations=3, eval_episodes=2,
                              is_envs=3, is_ratio="decoupled", sr_sync=True,
-                             sr_tune_evaluations=0)
+                             sr_tune_evaluations=0, sr_select_episodes=0)
     agent.learn(out=out, progress=False)
     rows = list(csv.DictReader((out / "metrics.csv").open()))
     sym = {int(r["env"]) for r in rows if r["sampler"] == "sym"}

@@ -470,7 +470,11 @@ PRESETS: dict[str, dict[str, Any]] = {
 # S-PPO tunes the constants of the formula a run ends with (120 CMA-ES evaluations of 30
 # greedy episodes, CartPole 100: on 30 every candidate balanced and the formula still fell on
 # 4 of 100 evaluation episodes), measured on the runs of results/ppo/online-selection's preset
-# rows (results/ppo/online-tuning/README.md).
+# rows (results/ppo/online-tuning/README.md). ppo-cartpole also selects each installed formula
+# by return on 3 episodes: on the machine of 2026-12-18 the formula rollouts of the plain
+# preset left seed 1's network at 385.6; with selection every seed's network is 500 (10
+# episodes: results/ppo/online-selection/README.md; 3 episodes: results/ppo/README.md), at
+# about 20 s more per run. On Acrobot and Pendulum selection did worse.
 _PPO = dict(algo="ppo", hidden=(64, 64), activation="tanh", lr=3e-4, checkpoint_every=10,
             sr_population=1000, sr_generations=20, sr_warm_population=500,
             sr_warm_generations=5, sr_tournament=20, sr_max_length=25, sr_parsimony=0.001,
@@ -481,6 +485,7 @@ PRESETS.update({
                          lr=1e-3, anneal_lr=True, clip_range=0.2, anneal_clip=True,
                          sr_start=100, sr_every=10, is_start=150, is_stop=350,
                          sr_functions=("add", "sub", "mul", "div"), sr_tune_episodes=100,
+                         sr_select_episodes=3,
                          final_distill_weights="viper", final_distill_val_episodes=100,
                          final_distill_select_episodes=30),
     "ppo-acrobot": dict(_PPO, env="Acrobot-v1", total_steps=1_000_000, n_envs=16, n_steps=256,
