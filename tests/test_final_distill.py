@@ -90,6 +90,19 @@ def test_a_run_is_finished_only_once_its_final_distillation_is_written(tmp_path)
     assert not Job("ppo-cartpole", "s-ppo", 0, str(tmp_path), s_ppo).finished()
     with pytest.raises(UserError, match="n_steps differ"):  # other fields still clash
         check_finished([Job("ppo-cartpole", "s-ppo", 0, str(tmp_path), dict(s_ppo, n_steps=64))])
+    # settings only the online distillation reads (a preset's S-PPO schedule, selection...):
+    # a PPO run never read them, so it stays finished; an S-PPO run trained with others clashes
+    (tmp_path / "config.json").write_text(json.dumps({"config": plain}))
+    moved = dict(plain, sr_select_episodes=7, is_start=3, sr_population=9)
+    check_finished([Job("ppo-cartpole", "ppo", 0, str(tmp_path), moved)])
+    assert Job("ppo-cartpole", "ppo", 0, str(tmp_path), moved).finished()
+    with pytest.raises(UserError, match="sr_functions differ"):  # the final distillation's
+        check_finished([Job("ppo-cartpole", "ppo", 0, str(tmp_path),
+                            dict(plain, sr_functions=["add"]))])
+    (tmp_path / "config.json").write_text(json.dumps({"config": s_ppo}))
+    with pytest.raises(UserError, match="sr_select_episodes differ"):
+        check_finished([Job("ppo-cartpole", "s-ppo", 0, str(tmp_path),
+                            dict(s_ppo, sr_select_episodes=7))])
 
 
 def test_final_distill_with_a_function_operon_lacks_is_refused(tmp_path, capsys):

@@ -423,6 +423,16 @@ def regressor_params(config: Config, warm: bool) -> dict[str, Any]:
 
 
 SR_TUNE_FIELDS = ("sr_tune_evaluations", "sr_tune_episodes")
+
+
+def distiller_fields() -> tuple[str, ...]:
+    """Fields only the online distillation reads (S-REINFORCE, S-PPO): ``sr_*``, ``is_*``,
+    ``use_is`` and the symbolic policy's; ``sr_functions`` is not one, as ``--final-distill``
+    of any learner fits with it."""
+    extra = ("use_is", "discrete_outputs", "prob_rule", "prob_eps", "std_floor")
+    return tuple(f.name for f in dataclasses.fields(Config)
+                 if (f.name.startswith(("sr_", "is_")) or f.name in extra)
+                 and f.name != "sr_functions")
 """Read by S-PPO and S-REINFORCE only (a ppo preset sets them for its S-PPO runs)."""
 PPO_FIELDS = ("total_steps", "n_envs", "vector_env", "n_steps", "batch_size", "n_epochs",
               "gae_lambda", "clip_range", "anneal_clip", "clip_range_vf", "vf_coef",

@@ -12,7 +12,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sreinforce.config import ALGOS, PRESETS, SR_TUNE_FIELDS, Config, from_preset
+from sreinforce.config import (
+    ALGOS,
+    PRESETS,
+    SR_TUNE_FIELDS,
+    Config,
+    distiller_fields,
+    from_preset,
+)
 from sreinforce.errors import UserError
 from sreinforce.runio import read_json
 
@@ -139,7 +146,10 @@ def check_finished(jobs: list[Job]) -> None:
 
         recorded = Config.from_dict(read_json(Path(job.out) / "config.json")["config"]).to_dict()
         planned = json.loads(json.dumps(job.config))
-        for f in FIELDS + SR_TUNE_FIELDS:  # finished() holds these to the plan
+        ignored = FIELDS + SR_TUNE_FIELDS  # finished() holds these to the plan
+        if planned.get("algo") in ("ppo", "reinforce"):  # no online distillation to read them
+            ignored += distiller_fields()
+        for f in ignored:
             recorded.pop(f, None)
             planned.pop(f, None)
         if recorded != planned:
