@@ -16,6 +16,7 @@ import torch
 from sreinforce.chem.config import ReleaseConfig
 from sreinforce.chem.generator import StackGRU
 from sreinforce.chem.reward import RewardFn
+from sreinforce.chem.vocab import finished_smiles
 
 CHUNK = 50
 
@@ -24,10 +25,7 @@ class PriorAnchor:
     """Draws each step's anchor molecules from ``prior`` with a stream of its own."""
 
     def __init__(self, prior: StackGRU, reward_fn: RewardFn, config: ReleaseConfig) -> None:
-        from sreinforce.chem.train import finished_smiles
-
         self.prior, self.reward_fn, self.config = prior, reward_fn, config
-        self._smiles = finished_smiles
         # its own stream: a run without the anchor draws exactly what it drew before
         seed = int(np.random.SeedSequence([config.seed, 0xA7C4]).generate_state(1)[0])
         self.gen = torch.Generator().manual_seed(seed)
@@ -46,7 +44,7 @@ class PriorAnchor:
             ids, mask = self.prior.sample(n * CHUNK, generator=self.gen)
             self._pool += [row[m] for row, m in zip(ids, mask, strict=True)]
         seqs, self._pool = self._pool[:n], self._pool[n:]
-        smiles = [self._smiles(s) for s in seqs]
+        smiles = [finished_smiles(s) for s in seqs]
         rewards = self.reward_fn(smiles)
         self.drawn += len(seqs)
         out = []

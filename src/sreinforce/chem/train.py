@@ -28,7 +28,7 @@ from sreinforce.chem.config import ReleaseConfig
 from sreinforce.chem.generator import StackGRU
 from sreinforce.chem.reward import RepeatLimited, RewardFn
 from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy
-from sreinforce.chem.vocab import END_ID, N_TOKENS, decode, pad_ids
+from sreinforce.chem.vocab import N_TOKENS, finished_smiles, pad_ids
 from sreinforce.distill import Distiller, Fit, Schedule
 from sreinforce.runio import CsvLog
 from sreinforce.symbolic.expression import Expression
@@ -37,11 +37,6 @@ ITERATION_COLUMNS = ("iteration", "policy_reward", "monitor_reward", "monitor_va
                      "monitor_in_range", "monitor_unique", "monitor_logp_mean", "capped",
                      "is_steps", "is_ratio_mean", "is_ratio_max", "is_ess", "is_clip_frac",
                      "is_valid", "seconds", "sr_wait_seconds", "kl_prior")
-
-
-def finished_smiles(seq: np.ndarray) -> str:
-    """The SMILES of a sampled sequence, or '' when it never reached ``>``."""
-    return decode(seq) if END_ID in seq[1:] else ""
 
 
 def nn_sample(model: StackGRU, n: int, gen: torch.Generator) -> tuple[list[np.ndarray], None]:

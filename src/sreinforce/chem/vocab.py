@@ -54,6 +54,11 @@ def decode(ids: Iterable[int]) -> str:
     return "".join(out)
 
 
+def finished_smiles(seq: np.ndarray) -> str:
+    """The SMILES of a sampled sequence, or '' when it never reached ``>``."""
+    return decode(seq) if END_ID in seq[1:] else ""
+
+
 def pad_batch(smiles: list[str]) -> tuple[np.ndarray, np.ndarray]:
     """Encoded SMILES padded with ``>`` into (B, T) int64 ids and a (B, T) bool mask."""
     return pad_ids([encode(s) for s in smiles])
