@@ -62,9 +62,9 @@ def main(root: Path, other: Path | None) -> None:
         if len(ppo) == len(sppo) == 5:
             d = np.array(sppo) - np.array(ppo)
             text, test = FORMULA[preset]
+            net_met = min(np.mean(ppo), np.mean(sppo)) >= NETWORK[preset]
             goals.append(f"| {preset} | {np.mean(ppo):.1f} / {np.mean(sppo):.1f} "
-                         f"(goal {NETWORK[preset]:g}): "
-                         f"{'met' if min(np.mean(ppo), np.mean(sppo)) >= NETWORK[preset] else 'MISSED'}"
+                         f"(goal {NETWORK[preset]:g}): {'met' if net_met else 'MISSED'}"
                          f" | {text}: online {'met' if test(online) else 'MISSED'}, final "
                          f"{'met' if final and test(final) else 'MISSED'} | "
                          f"{d.mean():+.2f} +- {d.std(ddof=1) / np.sqrt(len(d)):.2f} |")
