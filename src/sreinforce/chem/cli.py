@@ -87,6 +87,16 @@ def scaled_schedule(config, given: set[str]):
                     "--sr-every/--is-start to choose")
 
 
+#: The forward-KL anchor (chem/anchor.py), off by default: flag, type, help.
+_ANCHOR_FLAGS = (
+    ("--anchor-coef", float,
+     "weight of a forward-KL anchor: the likelihood of the pretrained generator's own in-range "
+     "molecules, each used once (not in ReLeaSE; default 0 = off)"),
+    ("--anchor-batch", int, "anchor molecules per policy step, at most (default 10)"),
+    ("--anchor-draw", int,
+     "pretrained-generator samples per policy step to find them (default 30)"),
+)
+
 #: The fine-tuning's memories (reward.RepeatLimited), all off by default: flag, type, help.
 _MEMORY_FLAGS = (
     ("--repeat-limit", int,
@@ -190,15 +200,7 @@ def add_commands(sub) -> None:
                    help="--kl-coef weighs the sequence's log-ratio to the pretrained generator "
                         "in its reward (Sequence Tutor's KL-regularised objective) instead of a "
                         "per-token penalty in the loss")
-    p.add_argument("--anchor-coef", type=float, default=None,
-                   help="weight of a forward-KL anchor: the likelihood of the pretrained "
-                        "generator's own in-range molecules, each used once (not in ReLeaSE; "
-                        "default 0 = off)")
-    p.add_argument("--anchor-batch", type=int, default=None,
-                   help="anchor molecules per policy step, at most (default 10)")
-    p.add_argument("--anchor-draw", type=int, default=None,
-                   help="pretrained-generator samples per policy step to find them (default 30)")
-    for flag, kind, text in _MEMORY_FLAGS:
+    for flag, kind, text in _ANCHOR_FLAGS + _MEMORY_FLAGS:
         p.add_argument(flag, type=kind, default=None, help=text)
     p.add_argument("--state", choices=("grammar", "fingerprint", "grammar+fingerprint"),
                    default=None, help="S-ReLeaSE: the state the formulas see (default grammar)")
