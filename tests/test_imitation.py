@@ -360,6 +360,42 @@ def test_viper_weights_are_the_lookahead_action_gap_of_the_teachers_critic(sb3_c
     assert w[2] == pytest.approx(abs(q[0] - q[1]), rel=1e-5)
 
 
+@pytest.mark.parametrize("env_id", ["CartPole-v1", "Pendulum-v1"])
+def test_lookahead_copy_steps_as_deepcopy_and_shares_no_generator(env_id):
+    import copy
+
+    from sreinforce.imitation.viper import copy_env
+
+    env = make_env(env_id)
+    env.reset(seed=3)
+    env.action_space.sample()  # the space's own generator exists now
+    deep, fast = copy.deepcopy(env), copy_env(env)
+    assert fast.unwrapped.np_random is not env.unwrapped.np_random
+    assert fast.action_space.np_random is not env.action_space.np_random
+    for _ in range(40):
+        a = env.action_space.sample()
+        (o1, r1, t1, u1, _), (o2, r2, t2, u2, _) = deep.step(a), fast.step(a)
+        assert np.array_equal(o1, o2) and (r1, t1, u1) == (r2, t2, u2)
+        if t1 or u1:
+            break
+    assert np.array_equal(deep.unwrapped.np_random.random(4), fast.unwrapped.np_random.random(4))
+    assert np.array_equal(np.asarray(deep.action_space.sample()),
+                          np.asarray(fast.action_space.sample()))
+    before = env.unwrapped.np_random.bit_generator.state
+    fast.unwrapped.np_random.random(10)
+    assert env.unwrapped.np_random.bit_generator.state == before
+
+
+def test_clip_action_is_np_clip_value_for_value():
+    from sreinforce.algorithms.rollout import clip_action
+
+    low, high = np.array([-1.0, -2.0], np.float32), np.array([1.0, 0.5], np.float32)
+    a = np.array([[3.0, -3.0], [np.nan, 0.25], [-0.0, np.inf], [0.999, -np.inf]])
+    got = clip_action(a, low, high)
+    np.testing.assert_array_equal(got, np.clip(a, low, high))
+    assert got.dtype == np.clip(a, low, high).dtype and np.isnan(got[1, 0])
+
+
 def test_viper_draw_follows_the_weights_and_uniform_draw_is_unchanged():
     from sreinforce.imitation.dagger import Dataset
 

@@ -106,3 +106,24 @@ def test_box_greedy_in_plain_floats_equals_the_array_rule_bit_for_bit(formulas):
         assert one.shape == (300, m) and one.dtype == np.float64
         np.testing.assert_array_equal(one, batch)
         assert one[2, 0] == (1.0 if semantics == "protected" else 0.0)  # NaN: centre; DSP: 0
+
+
+@pytest.mark.parametrize("formulas", [["s0"], ["s0", "s1 * 1e300"]])
+def test_logit_greedy_in_plain_floats_equals_argmax_of_the_softmax(formulas):
+    # the rollout's fast path (`_logit_argmax`) against argmax of the numpy softmax, on
+    # random logits, near ties (inside and just outside the margin), zeros and non-finite rows
+    k = len(formulas) + 1
+    from sreinforce.symbolic.expression import Expression
+
+    exprs = {f"logit(a{i})": Expression.parse(f, ["s0", "s1"]) for i, f in enumerate(formulas)}
+    pol = SymbolicPolicy(exprs, True, k, outputs="logits")
+    rng = np.random.default_rng(1)
+    obs = rng.normal(size=(400, 2)) * 3
+    obs[:100] *= 1e-6  # the margin is 1e-6: both sides of it
+    obs[100:110] = [[0, 0], [1e-6, 0], [-1e-6, 0], [2e-6, 1e-306], [np.nan, 0], [np.inf, 1],
+                    [-np.inf, 0], [1e308, -1e308], [5e-7, 5e-7], [-0.0, 0.0]]
+    obs = obs.astype(np.float32)
+    for o in obs:
+        assert pol.greedy(o) == int(np.argmax(pol.probs(o.astype(np.float64))))
+    assert pol.greedy(np.array([2.0, 0.0], dtype=np.float32)) == 0
+    assert pol.greedy(np.array([-2.0, -1.0], dtype=np.float32)) == k - 1

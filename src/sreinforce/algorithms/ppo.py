@@ -364,14 +364,14 @@ class PPO(Learner):
         (normalised here with the frozen statistics), float64, as ``Agent.action_outputs``."""
         x = np.asarray(X, dtype=np.float32)
         with torch.no_grad():
-            return self.net.actor(torch.from_numpy(self.obs_norm.frozen()(x))).double().numpy()
+            return self.net.actor(torch.from_numpy(self.obs_norm(x))).double().numpy()
 
     def critic(self) -> Callable[[np.ndarray], np.ndarray]:
         """V(s) for raw observations (normalised with the frozen statistics)."""
         def values(X: np.ndarray) -> np.ndarray:
             x = np.asarray(X, dtype=np.float32)
             with torch.no_grad():
-                return self.net.value(torch.from_numpy(self.obs_norm.frozen()(x))
+                return self.net.value(torch.from_numpy(self.obs_norm(x))
                                       ).double().numpy().reshape(len(x))
         return values
 
@@ -384,7 +384,7 @@ class PPO(Learner):
     def teacher_targets(self, X: np.ndarray) -> np.ndarray:
         """pi_theta(k|s) (discrete, the fitted outputs) or mu(s) for raw states ``X``."""
         with torch.no_grad():
-            out = self.net.actor(torch.from_numpy(self.obs_norm.frozen()(X)))
+            out = self.net.actor(torch.from_numpy(self.obs_norm(X)))
             if self.discrete:
                 return torch.softmax(out, -1).double().numpy()[:, :len(self.output_names)]
             return out.double().numpy()

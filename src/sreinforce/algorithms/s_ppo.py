@@ -80,7 +80,7 @@ class SPPO(PPO):
 
     def _targets_all(self, X: np.ndarray) -> np.ndarray:
         with torch.no_grad():
-            out = self.net.actor(torch.from_numpy(self.obs_norm.frozen()(X)))
+            out = self.net.actor(torch.from_numpy(self.obs_norm(X)))
             return torch.softmax(out, -1).double().numpy()
 
     # --- hooks -----------------------------------------------------------------------------

@@ -17,7 +17,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from sreinforce.algorithms.rollout import rollout
+from sreinforce.algorithms.rollout import clip_action, rollout
 from sreinforce.policies.symbolic import SymbolicPolicy
 from sreinforce.symbolic.expression import Expression
 from sreinforce.symbolic.simplify import fold_constants
@@ -53,7 +53,7 @@ def lockstep_returns(make: Callable[[], gym.Env], act_batch: Callable[[np.ndarra
         for j, i in enumerate(alive):
             a = actions[j]
             space = envs[i].action_space
-            a = np.clip(a, space.low, space.high) if box else int(a)
+            a = clip_action(a, space.low, space.high) if box else int(a)
             obs[i], r, terminated, truncated, _ = envs[i].step(a)
             total[i] += r
             if not (terminated or truncated):

@@ -25,6 +25,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from sreinforce.algorithms.rollout import clip_action
 from sreinforce.envs import make_env
 from sreinforce.errors import UserError
 
@@ -79,7 +80,8 @@ class Teacher:
             return np.asarray(self._logits(x), dtype=np.float64)
         out = np.asarray(self._targets(x), dtype=np.float64)
         if not self.discrete:
-            out = np.clip(out.reshape(len(x), -1), self.action_space.low, self.action_space.high)
+            out = clip_action(out.reshape(len(x), -1), self.action_space.low,
+                              self.action_space.high)
         return out
 
     def greedy(self, obs: np.ndarray) -> Any:

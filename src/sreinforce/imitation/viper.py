@@ -23,6 +23,7 @@ import copy
 from collections.abc import Sequence
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 
 from sreinforce.algorithms.rollout import Trajectory
@@ -54,6 +55,32 @@ def viper_weights(teacher: Teacher, env: Any, trajectories: Sequence[Trajectory]
     return q.max(axis=1) - q.min(axis=1)
 
 
+def _copy_generator(g: np.random.Generator) -> np.random.Generator:
+    """An independent generator in ``g``'s state (what deepcopy gives, at a fifth of its cost;
+    only the bit generator's seed sequence, which stepping an env never reads, differs)."""
+    bits = type(g.bit_generator)(0)
+    bits.state = g.bit_generator.state
+    return np.random.Generator(bits)
+
+
+def copy_env(env: Any) -> Any:
+    """``copy.deepcopy(env)``: the same copy, with the numpy generators of the env, its
+    wrappers and its spaces copied through their state first (the generators were most of a
+    deepcopy of a classic-control env: 410 -> 210 us for CartPole-v1)."""
+    memo: dict[int, Any] = {}
+    layer = env
+    while layer is not None:
+        for value in vars(layer).values():
+            g = getattr(value, "_np_random", None) if isinstance(value, gym.Space) else value
+            if type(g) is np.random.Generator and id(g) not in memo:
+                try:
+                    memo[id(g)] = _copy_generator(g)
+                except Exception:  # noqa: BLE001 - an exotic bit generator: deepcopy it
+                    pass
+        layer = getattr(layer, "env", None)
+    return copy.deepcopy(env, memo)
+
+
 def _lookahead(teacher: Teacher, env: Any, traj: Trajectory, seed: int) -> np.ndarray:
     """(T, K) one-step-lookahead Q-values along one replayed episode."""
     k = int(teacher.action_space.n)
@@ -64,7 +91,7 @@ def _lookahead(teacher: Teacher, env: Any, traj: Trajectory, seed: int) -> np.nd
     for t, action in enumerate(traj.actions):
         for a in range(k):
             try:
-                trial = copy.deepcopy(env)
+                trial = copy_env(env)
             except Exception as exc:  # Box2D worlds and other native state cannot be copied
                 raise UserError(f"--weights viper: environment '{teacher.env_id}' cannot be "
                                 f"copied for lookahead ({type(exc).__name__}); use a teacher "

@@ -65,7 +65,8 @@ class ObsNormalizer:
         if not self.enabled:
             return np.asarray(obs, dtype=np.float32)
         z = (np.asarray(obs, dtype=np.float64) - self.rms.mean) / np.sqrt(self.rms.var + 1e-8)
-        return np.clip(z, -self.clip, self.clip).astype(np.float32)
+        # np.clip's values through two ufuncs (np.clip's dispatch costs more than the math)
+        return np.minimum(np.maximum(z, -self.clip), self.clip).astype(np.float32)
 
     def frozen(self) -> ObsNormalizer:
         out = ObsNormalizer(len(self.rms.mean), self.enabled, self.clip)
@@ -105,28 +106,27 @@ class ActorCritic(nn.Module):
                                         else math.sqrt(2))
                     nn.init.zeros_(m.bias)
 
-    def _run(self, layers: nn.ModuleList, x: torch.Tensor) -> torch.Tensor:
-        return self._run_latent(layers, x)[1]
-
-    def _run_latent(self, layers: nn.ModuleList, x: torch.Tensor
+    def _run_latent(self, layers: list[tuple[torch.Tensor, torch.Tensor]], x: torch.Tensor
                     ) -> tuple[torch.Tensor, torch.Tensor]:
+        # the (weight, bias) lists, not the ModuleList: slicing one builds a new module per
+        # call, which was most of a one-observation forward (a teacher in --final-distill)
         act = _TORCH_FN[self.activation]
-        for m in layers[:-1]:
-            x = act(F.linear(x, m.weight, m.bias))
-        last = layers[-1]
-        return x, F.linear(x, last.weight, last.bias)
+        for w, b in layers[:-1]:
+            x = act(F.linear(x, w, b))
+        w, b = layers[-1]
+        return x, F.linear(x, w, b)
 
     def actor(self, obs: torch.Tensor) -> torch.Tensor:
         """Logits (discrete) or the mean action (Box)."""
-        return self._run(self.pi, obs)
+        return self._run_latent(self.pi_layers, obs)[1]
 
     def value(self, obs: torch.Tensor) -> torch.Tensor:
-        return self._run(self.vf, obs).squeeze(-1)
+        return self._run_latent(self.vf_layers, obs)[1].squeeze(-1)
 
     def log_prob_entropy(self, obs: torch.Tensor, actions: torch.Tensor
                          ) -> tuple[torch.Tensor, torch.Tensor]:
         """log pi_theta(a|s) per row and the entropy per row (Box: the same for every row)."""
-        latent, out = self._run_latent(self.pi, obs)
+        latent, out = self._run_latent(self.pi_layers, obs)
         if self.discrete:
             lsm = torch.log_softmax(out, dim=-1)
             logp = lsm.gather(1, actions.long().view(-1, 1)).squeeze(1)

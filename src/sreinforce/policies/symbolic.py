@@ -80,6 +80,26 @@ exec(RULES_SOURCE, _RULES)  # noqa: S102 - our own constant source text, see abo
 _normalise = _RULES["_normalise"]
 _gaussian = _RULES["_gaussian"]
 
+ARGMAX_MARGIN = 1e-6
+"""`_logit_argmax` decides from the logits alone when the runner-up trails by more than this."""
+
+
+def _logit_argmax(raw: list[float], probs_one: Any, obs: Any) -> int:
+    """``argmax(normalise(raw))`` for logit outputs (softmax of raw + [0]), bit for bit, in
+    plain floats: the first index of the largest logit when every other logit trails it by
+    more than `ARGMAX_MARGIN` (exp and the shared division keep that order with room to
+    spare), index 0 for a non-finite row (the uniform fallback), and the numpy softmax for
+    the near ties (tests/test_symbolic_policy.py)."""
+    z = [*raw, 0.0]
+    if not all(math.isfinite(v) for v in z):
+        return 0
+    top = max(z)
+    best = z.index(top)
+    if any(v - top >= -ARGMAX_MARGIN for i, v in enumerate(z) if i != best):
+        return int(np.argmax(probs_one(obs)))
+    return best
+
+
 _OUTPUTS = ("remainder", "all", "logits")
 _PROB_RULES = ("clip", "paper")
 
@@ -310,6 +330,10 @@ class SymbolicPolicy:
 
     def _values(self, obs: np.ndarray) -> list[float]:
         """Raw formula values for one observation, via the compiled scalar functions."""
+        if (type(obs) is np.ndarray and obs.shape == (self.width,)
+                and self.semantics == "protected"):  # a rollout's observation: no copy
+            values = obs.tolist()  # the same floats as through float64
+            return [f(values) for f in self._scalars]
         x = np.asarray(obs, dtype=np.float64)
         if x.shape != (self.width,) and not (self.obs_dim is None and x.ndim == 1
                                              and x.shape[0] > self.width):
@@ -350,6 +374,8 @@ class SymbolicPolicy:
 
     def greedy(self, obs: np.ndarray) -> Any:
         if self.discrete:
+            if self.outputs == "logits":
+                return _logit_argmax(self._values(obs), self._probs_one, obs)
             return int(np.argmax(self._probs_one(obs)))
         raw = self._values(obs)  # `_gaussian`'s mean in plain floats, bit for bit
         means = raw if len(raw) == self.n else raw[0::2]
