@@ -88,7 +88,7 @@ def test_designs_have_their_widths_and_agree_on_the_fingerprint_part():
 
 @pytest.mark.parametrize("prefix, allowed, refused", [
     ("", "Cc[", ">()1=%"),
-    ("c1ccc(", "Cc[", ">)1="),              # a branch needs an atom first
+    ("c1ccc(", "Cc[=#", ">)1"),             # a branch opens with an atom or a bond: C(=O)
     ("c1ccc(C", ")1=(", ">"),               # open branch and ring: no end
     ("c1ccccc1", ">(=2", ")"),              # all closed: the end is legal
     ("C1", "2=(", "1>"),                    # no ring bond from an atom to itself

@@ -87,14 +87,18 @@ def scaled_schedule(config, given: set[str]):
                     "--sr-every/--is-start to choose")
 
 
-#: The forward-KL anchor (chem/anchor.py), off by default: flag, type, help.
-_ANCHOR_FLAGS = (
+#: Extra terms of the fine-tuning loss (the anchor of chem/anchor.py, train.grammar_nll), off
+#: by default: flag, type, help.
+_LOSS_FLAGS = (
     ("--anchor-coef", float,
      "weight of a forward-KL anchor: the likelihood of the pretrained generator's own in-range "
      "molecules, each used once (not in ReLeaSE; default 0 = off)"),
     ("--anchor-batch", int, "anchor molecules per policy step, at most (default 10)"),
     ("--anchor-draw", int,
      "pretrained-generator samples per policy step to find them (default 30)"),
+    ("--grammar-coef", float,
+     "weight of a syntax loss: -log P(next token keeps the SMILES syntax) at every sampled "
+     "prefix (training with the grammar mask; not in ReLeaSE; default 0 = off)"),
 )
 
 #: The fine-tuning's memories (reward.RepeatLimited), all off by default: flag, type, help.
@@ -200,7 +204,7 @@ def add_commands(sub) -> None:
                    help="--kl-coef weighs the sequence's log-ratio to the pretrained generator "
                         "in its reward (Sequence Tutor's KL-regularised objective) instead of a "
                         "per-token penalty in the loss")
-    for flag, kind, text in _ANCHOR_FLAGS + _MEMORY_FLAGS:
+    for flag, kind, text in _LOSS_FLAGS + _MEMORY_FLAGS:
         p.add_argument(flag, type=kind, default=None, help=text)
     p.add_argument("--state", choices=("grammar", "fingerprint", "grammar+fingerprint"),
                    default=None, help="S-ReLeaSE: the state the formulas see (default grammar)")

@@ -60,6 +60,13 @@ class ReleaseConfig:
     """Anchor molecules per policy step (at most; the ones the draw finds)."""
     anchor_draw: int = 30
     """Molecules the pretrained generator samples per policy step to find the anchors."""
+    grammar_coef: float = 0.0
+    """Weight of a syntax loss (not in ReLeaSE or the paper; 0 = off): each policy step adds
+    grammar_coef times, per sampled molecule, the sum over its prefixes of -log P(the next
+    token keeps the SMILES syntax) under pi_theta (`train.grammar_nll`, the mask of
+    `grammar.allowed_next`). Training with the grammar mask: it moves probability off the
+    illegal tokens (an end with a ring label open, a ``)`` outside a branch) at every prefix,
+    where the reward only reaches whole molecules."""
     repeat_limit: int = 0
     """Memory of the fine-tuning (not in ReLeaSE or the paper; 0 = off): a molecule (canonical
     SMILES) earns reward_in for its first ``repeat_limit`` in-range samples in policy steps;
@@ -178,8 +185,10 @@ class ReleaseConfig:
             raise UserError(f"gamma must be in (0, 1], got {self.gamma}")
         if not (self.kl_coef >= 0 and math.isfinite(self.kl_coef)):
             raise UserError(f"kl_coef must be >= 0, got {self.kl_coef}")
-        if self.anchor_coef < 0:
-            raise UserError(f"anchor_coef must be >= 0 (0 = off), got {self.anchor_coef}")
+        for name in ("anchor_coef", "grammar_coef"):
+            value = getattr(self, name)
+            if not (value >= 0 and math.isfinite(value)):
+                raise UserError(f"{name} must be >= 0 (0 = off), got {value}")
         if not 0 < self.similarity_threshold <= 1:
             raise UserError(f"similarity_threshold must be in (0, 1], got "
                             f"{self.similarity_threshold}")

@@ -235,8 +235,9 @@ def allowed_next(t: GrammarTracker) -> np.ndarray:
     """Which of the 45 tokens may follow the prefix ``t`` has read without breaking the SMILES
     syntax (a grammar mask): the end only with every branch and ring label closed, outside a
     bracket and after an atom; ``)`` only inside a branch that holds an atom; ``(`` and ring
-    labels only after an atom or ring label; no ring label closed on the atom that opened it;
-    inside ``[...]`` no end, branch or ``[``; after ``%`` only digits; never ``<`` or newline.
+    labels only after an atom or ring label; after ``(`` an atom or a bond symbol; no ring
+    label closed on the atom that opened it; inside ``[...]`` no end, branch or ``[``; after
+    ``%`` only digits; never ``<`` or newline.
     Syntax only: valence and aromaticity stay RDKit's to judge."""
     ok = np.zeros(len(TOKENS), dtype=bool)
     if t.percent is not None:
@@ -253,6 +254,8 @@ def allowed_next(t: GrammarTracker) -> np.ndarray:
         if t.pending and t.current is not None and t.last not in "(.":
             ok[_DIGITS] = True  # a bond symbol may precede a ring label: C=1
             ok[_ID["%"]] = True
+        if t.last == "(":
+            ok[_BONDS] = True  # or a bond symbol first: C(=O)
         return ok
     if bondable:
         ok[_BONDS] = True
@@ -274,3 +277,22 @@ def allowed_next(t: GrammarTracker) -> np.ndarray:
     ok[[_ID["+"], _ID["@"]]] = False
     ok[[_ID[START], _ID[NEWLINE], _ID["]"]]] = False
     return ok
+
+
+def legal_next(seq: np.ndarray) -> tuple[np.ndarray, int]:
+    """The grammar mask at each prediction of a token sequence (``<`` first): row t is
+    `allowed_next` after ``seq[1:t+1]``, shape (len(seq) - 1, 45), and the number of rows
+    that count: through the first token that breaks the syntax, or through ``>`` (every row
+    of a sequence cut at max_length). After a broken token the mask means nothing, so the
+    rows stop there (`train.grammar_nll`)."""
+    tracker = GrammarTracker()
+    rows = []
+    for token in (int(k) for k in seq[1:]):
+        ok = allowed_next(tracker)
+        rows.append(ok)
+        if not ok[token] or token == _ID[END]:
+            break
+        tracker.push(TOKENS[token])
+    if not rows:
+        return np.ones((0, len(TOKENS)), dtype=bool), 0
+    return np.stack(rows), len(rows)

@@ -87,6 +87,22 @@ def prior_kl(full_logp: torch.Tensor, prior: StackGRU, ids: torch.Tensor,
     return (kl * tmask).sum()
 
 
+def grammar_nll(full_logp: torch.Tensor, seqs: list[np.ndarray]) -> torch.Tensor:
+    """sum over the sequences' predictions of -log P(the next token keeps the SMILES syntax),
+    = -log sum of pi_theta over the tokens `grammar.allowed_next` permits, through each
+    sequence's first syntax error (`grammar.legal_next`); shape ()."""
+    from sreinforce.chem.grammar import legal_next
+
+    legal = np.ones(full_logp.shape, dtype=bool)
+    weight = np.zeros(full_logp.shape[:2], dtype=np.float32)
+    for b, seq in enumerate(seqs):
+        ok, n = legal_next(seq)
+        legal[b, :len(ok)] = ok
+        weight[b, :n] = 1.0
+    lse = torch.logsumexp(full_logp.masked_fill(~torch.from_numpy(legal), float("-inf")), -1)
+    return -(lse * torch.from_numpy(weight)).sum()
+
+
 def policy_step(model: StackGRU, opt: torch.optim.Optimizer, batch: dict[str, Any],
                 config: ReleaseConfig, use_is: bool, prior: StackGRU | None = None,
                 anchor: list[np.ndarray] | None = None) -> dict[str, float]:
@@ -94,7 +110,8 @@ def policy_step(model: StackGRU, opt: torch.optim.Optimizer, batch: dict[str, An
     plus ``kl_coef`` times the batch's KL to ``prior`` when one is given (or, with
     ``kl_reward``, minus kl_coef times each sequence's log-ratio to the prior in its reward),
     plus ``anchor_coef`` times the negative log-likelihood of the ``anchor`` molecules summed
-    over them and divided by ``anchor_batch`` (`chem.anchor`)."""
+    over them and divided by ``anchor_batch`` (`chem.anchor`), plus ``grammar_coef`` times
+    the batch's `grammar_nll` / B (a dense syntax signal at every sampled prefix)."""
     ids, mask = pad_ids(batch["seqs"])
     ids_t, mask_t = torch.from_numpy(ids), torch.from_numpy(mask)
     logp, full_logp = model.token_logp(ids_t, mask_t, full=True)
@@ -124,6 +141,10 @@ def policy_step(model: StackGRU, opt: torch.optim.Optimizer, batch: dict[str, An
         kl = prior_kl(full_logp, prior, ids_t, torch.from_numpy(tmask)) / B
         loss = loss + config.kl_coef * kl
         stats["kl_prior"] = float(kl.detach())
+    if config.grammar_coef > 0:
+        g_nll = grammar_nll(full_logp, batch["seqs"]) / B
+        loss = loss + config.grammar_coef * g_nll
+        stats["grammar_nll"] = float(g_nll.detach())
     if anchor:
         a_ids, a_mask = pad_ids(anchor)
         a_nll = -model.token_logp(torch.from_numpy(a_ids), torch.from_numpy(a_mask)).sum()
@@ -215,7 +236,9 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
     policy_reward_fn = (RepeatLimited(reward_fn, config)
                         if config.repeat_limit or config.scaffold_bucket
                         or config.similarity_bucket else reward_fn)
-    columns = ITERATION_COLUMNS + (("anchor_nll",) if anchor else ())
+    extra = (("anchor_nll",) if anchor else ()) + (("grammar_nll",) if config.grammar_coef
+                                                   else ())
+    columns = ITERATION_COLUMNS + extra
     csv = CsvLog(out / "iterations.csv", columns) if out else None
     try:
         for it in range(1, config.n_iterations + 1):
@@ -224,6 +247,7 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
                 dist.install_due(it)  # the formulas fitted at it - sr_every
             policy_rewards, capped, is_stats, kls, recent = [], 0, {}, [], []
             anchor_nll: list[float] = []
+            syntax: list[float] = []
             for j in range(1, config.n_policy + 1):
                 use_is = (s_release and j == 1 and dist.schedule.in_formula_window(it)
                           and dist.policy is not None)
@@ -246,6 +270,8 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
                     kls.append(stats["kl_prior"])
                 if "anchor_nll" in stats:
                     anchor_nll.append(stats["anchor_nll"])
+                if "grammar_nll" in stats:
+                    syntax.append(stats["grammar_nll"])
                 if use_is:
                     is_stats = {k: stats[k] for k in stats if k.startswith("is_")}
                     is_stats["is_valid"] = float(np.mean(batch["rewards"] != 0))
@@ -264,6 +290,8 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
                    "kl_prior": float(np.mean(kls)) if kls else None}
             if anchor:
                 row["anchor_nll"] = float(np.mean(anchor_nll)) if anchor_nll else None
+            if config.grammar_coef:
+                row["grammar_nll"] = float(np.mean(syntax)) if syntax else None
             if monitor is not None:
                 row.update(monitor(model, it))
             row["seconds"] = time.time() - t0
