@@ -3,8 +3,7 @@
     python results/release/grammar/table.py
 
 Each row is a run directory's summary.json (10,000 molecules after fine-tuning); the first rows
-are the earlier probes it is compared with. "syntax errors" is the share of the 10,000 strings
-RDKit cannot parse at all (unbalanced branches, ring labels left open), from samples.json.
+are the earlier probes it is compared with.
 """
 import json
 from pathlib import Path
@@ -14,9 +13,8 @@ KEYS = ("validity", "in_range_rdkit", "unique_10k", "novelty", "intdiv", "scaffo
         "heavy_atoms_mean", "fcd")
 RUNS = [("seeds/recipe-release-0", "the recipe (KL 0.6)"),
         ("anchor/rel0-k0-a2", "recipe, `--kl-coef 0 --anchor-coef 2`"),
-        ("grammar/rel0-g10", "recipe + `--grammar-coef 10`"),
-        ("grammar/rel0-k0-a2-g10", "recipe, `--kl-coef 0 --anchor-coef 2 --grammar-coef 10`"),
-        ("grammar/rel0-k0-a2-g50", "recipe, `--kl-coef 0 --anchor-coef 2 --grammar-coef 50`")]
+        ("grammar/rel0-g1", "recipe + `--grammar-coef 1`"),
+        ("grammar/rel0-k0-a2-g1", "recipe, `--kl-coef 0 --anchor-coef 2 --grammar-coef 1`")]
 
 if __name__ == "__main__":
     pct = {"validity", "in_range_rdkit", "unique_10k", "novelty", "scaffold_share"}
