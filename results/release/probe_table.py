@@ -1,0 +1,42 @@
+"""The probe tables of results/release/probes.md, from the committed run directories:
+
+    python results/release/probe_table.py anchor     # "A forward-KL anchor"
+    python results/release/probe_table.py grammar    # "Training with the grammar mask"
+
+Each row is a run directory's summary.json (10,000 molecules after fine-tuning).
+"""
+import json
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).parent
+KEYS = ("validity", "in_range_rdkit", "unique_10k", "novelty", "intdiv", "scaffold_share",
+        "heavy_atoms_mean", "fcd")
+PCT = {"validity", "in_range_rdkit", "unique_10k", "novelty", "scaffold_share"}
+RECIPE = ("seeds/recipe-release-0", "the recipe (KL 0.6)")
+K0A2 = ("anchor/rel0-k0-a2", "recipe, `--kl-coef 0 --anchor-coef 2`")
+TABLES = {
+    "anchor": [RECIPE,
+               ("anchor/rel0-a2", "recipe + `--anchor-coef 2`"),
+               ("anchor/rel0-a5", "recipe + `--anchor-coef 5`"),
+               K0A2,
+               ("anchor/rel0-k0-a5", "recipe, `--kl-coef 0 --anchor-coef 5`"),
+               ("anchor/rel0-pure-a1", "anchor alone (no policy gradient, no KL), coef 1")],
+    "grammar": [RECIPE, K0A2,
+                ("grammar/rel0-g1", "recipe + `--grammar-coef 1`"),
+                ("grammar/rel0-k0-a2-g1",
+                 "recipe, `--kl-coef 0 --anchor-coef 2 --grammar-coef 1`")],
+}
+
+if __name__ == "__main__":
+    if len(sys.argv) != 2 or sys.argv[1] not in TABLES:
+        sys.exit(f"usage: python {sys.argv[0]} {'|'.join(TABLES)}")
+    print("| run | " + " | ".join(KEYS) + " | in range of the valid | anchor molecules |")
+    print("|---" * (len(KEYS) + 3) + "|")
+    for path, name in TABLES[sys.argv[1]]:
+        s = json.loads((HERE / path / "summary.json").read_text())
+        a = s["after"]
+        cells = [f"{100 * a[k]:.1f}%" if k in PCT else f"{a[k]:.3f}" for k in KEYS]
+        share = 100 * a["in_range_rdkit"] / a["validity"]
+        print(f"| {name} | " + " | ".join(cells)
+              + f" | {share:.1f}% | {s.get('anchor_molecules', '-')} |")
