@@ -25,7 +25,10 @@ TABLES = {
     "grammar": [RECIPE, K0A2,
                 ("grammar/rel0-g1", "recipe + `--grammar-coef 1`"),
                 ("grammar/rel0-k0-a2-g1",
-                 "recipe, `--kl-coef 0 --anchor-coef 2 --grammar-coef 1`")],
+                 "recipe, `--kl-coef 0 --anchor-coef 2 --grammar-coef 1`"),
+                ("grammar/rel0-mask", "recipe, every draw masked (probe patch)"),
+                ("grammar/rel0-k0-a2-mask",
+                 "recipe, `--kl-coef 0 --anchor-coef 2`, every draw masked (probe patch)")],
 }
 
 if __name__ == "__main__":
