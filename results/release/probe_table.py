@@ -3,7 +3,8 @@
     python results/release/probe_table.py anchor     # "A forward-KL anchor"
     python results/release/probe_table.py grammar    # "Training with the grammar mask"
 
-Each row is a run directory's summary.json (10,000 molecules after fine-tuning).
+Each row is a run directory's summary.json (10,000 molecules after fine-tuning); the in-range
+share is of the valid molecules (chem/evaluate.py).
 """
 import json
 import sys
@@ -34,12 +35,10 @@ TABLES = {
 if __name__ == "__main__":
     if len(sys.argv) != 2 or sys.argv[1] not in TABLES:
         sys.exit(f"usage: python {sys.argv[0]} {'|'.join(TABLES)}")
-    print("| run | " + " | ".join(KEYS) + " | in range of the valid | anchor molecules |")
-    print("|---" * (len(KEYS) + 3) + "|")
+    print("| run | " + " | ".join(KEYS) + " | anchor molecules |")
+    print("|---" * (len(KEYS) + 2) + "|")
     for path, name in TABLES[sys.argv[1]]:
         s = json.loads((HERE / path / "summary.json").read_text())
         a = s["after"]
         cells = [f"{100 * a[k]:.1f}%" if k in PCT else f"{a[k]:.3f}" for k in KEYS]
-        share = 100 * a["in_range_rdkit"] / a["validity"]
-        print(f"| {name} | " + " | ".join(cells)
-              + f" | {share:.1f}% | {s.get('anchor_molecules', '-')} |")
+        print(f"| {name} | " + " | ".join(cells) + f" | {s.get('anchor_molecules', '-')} |")
