@@ -200,6 +200,10 @@ def add_commands(sub) -> None:
     p.add_argument("--kl-coef", type=float, default=None,
                    help="weight of a per-token KL penalty to the pretrained generator "
                         "(not in ReLeaSE; default 0 = off)")
+    p.add_argument("--grammar-mask", action="store_true", default=None,
+                   help="fine-tune the masked policy: sample every token under the SMILES "
+                        "syntax mask and score the samples with the masked log-probabilities "
+                        "(ReLeaSE only; not in ReLeaSE's code)")
     p.add_argument("--kl-reward", action="store_true", default=None,
                    help="--kl-coef weighs the sequence's log-ratio to the pretrained generator "
                         "in its reward (Sequence Tutor's KL-regularised objective) instead of a "

@@ -67,6 +67,12 @@ class ReleaseConfig:
     `grammar.allowed_next`). Training with the grammar mask: it moves probability off the
     illegal tokens (an end with a ring label open, a ``)`` outside a branch) at every prefix,
     where the reward only reaches whole molecules."""
+    grammar_mask: bool = False
+    """Fine-tune the masked policy (not in ReLeaSE or the paper): every draw of the generator
+    (policy steps, monitoring, the anchor's prior draws, both evaluations) is from the softmax
+    over the tokens `grammar.allowed_next` permits, and the loss and the KL to the prior score
+    the samples with those masked log-probabilities: the policy gradient of the policy that
+    drew them (`StackGRU.grammar`). ReLeaSE only (the formulas are fitted unmasked)."""
     repeat_limit: int = 0
     """Memory of the fine-tuning (not in ReLeaSE or the paper; 0 = off): a molecule (canonical
     SMILES) earns reward_in for its first ``repeat_limit`` in-range samples in policy steps;
@@ -192,6 +198,12 @@ class ReleaseConfig:
         if not 0 < self.similarity_threshold <= 1:
             raise UserError(f"similarity_threshold must be in (0, 1], got "
                             f"{self.similarity_threshold}")
+        if self.grammar_mask and self.grammar_coef > 0:
+            raise UserError("--grammar-coef has nothing to teach under --grammar-mask (the mask "
+                            "already keeps the syntax): use one of them")
+        if self.grammar_mask and self.algo != "release":
+            raise UserError("--grammar-mask is for --algo release (S-ReLeaSE's formulas are "
+                            "fitted to the unmasked generator)")
         if self.kl_reward and not self.kl_coef > 0:
             raise UserError("kl_reward weighs the KL by kl_coef: set --kl-coef > 0 with it")
         if not (self.lr > 0 and math.isfinite(self.lr)):

@@ -65,6 +65,10 @@ class StackGRU(nn.Module):
         self.push_value = nn.Linear(c.hidden, c.stack_width)
         self.cell = nn.GRUCell(c.embedding + c.stack_width, c.hidden)
         self.decoder = nn.Linear(c.hidden, N_TOKENS)
+        self.grammar = False
+        """With ``grammar`` the model is the masked policy (`ReleaseConfig.grammar_mask`): it
+        samples and scores every token under `grammar.allowed_next` (not saved with the
+        weights: a setting of the run)."""
 
     def initial_state(self, batch: int) -> tuple[torch.Tensor, torch.Tensor]:
         c = self.config
@@ -80,19 +84,29 @@ class StackGRU(nn.Module):
         h = self.cell(x, h)
         return self.decoder(h), (h, stack)
 
-    def forward(self, ids: torch.Tensor) -> torch.Tensor:
-        """Logits (B, T-1, 45) predicting ids[:, 1:] from ids[:, :-1] (teacher forcing)."""
+    def forward(self, ids: torch.Tensor, legal: torch.Tensor | None = None) -> torch.Tensor:
+        """Logits (B, T-1, 45) predicting ids[:, 1:] from ids[:, :-1] (teacher forcing).
+
+        With ``grammar`` (or a given ``legal`` mask, (B, T-1, 45) from `legal_mask`) the
+        tokens the mask forbids get the logit MASKED_LOGIT: their probability is 0 exactly
+        and the KL and entropy sums stay finite."""
         state = self.initial_state(ids.shape[0])
         out = []
         for t in range(ids.shape[1] - 1):
             logits, state = self.step(ids[:, t], state)
             out.append(logits)
-        return torch.stack(out, dim=1)
+        logits = torch.stack(out, dim=1)
+        if legal is None and self.grammar:
+            legal = legal_mask(ids)
+        if legal is not None:
+            logits = logits.masked_fill(~legal, MASKED_LOGIT)
+        return logits
 
-    def token_logp(self, ids: torch.Tensor, mask: torch.Tensor, full: bool = False) -> Any:
+    def token_logp(self, ids: torch.Tensor, mask: torch.Tensor, full: bool = False,
+                   legal: torch.Tensor | None = None) -> Any:
         """log pi(a_t | prefix) of each target token, (B, T-1), zero where padded; with
         ``full`` also the log-probabilities of every token at every position, (B, T-1, V)."""
-        logp = F.log_softmax(self(ids), dim=-1)
+        logp = F.log_softmax(self(ids, legal), dim=-1)
         target = ids[:, 1:]
         chosen = logp.gather(-1, target.unsqueeze(-1)).squeeze(-1) * mask[:, 1:]
         return (chosen, logp) if full else chosen
@@ -108,11 +122,11 @@ class StackGRU(nn.Module):
 
         The mask covers ``<`` through the first ``>``; a row that never emits ``>`` is cut at
         ``max_length`` tokens (its SMILES is then treated as invalid by the callers). With
-        ``grammar``, each draw is from the softmax over the tokens `grammar.allowed_next`
-        permits (a sampling-time measurement: training does not use the mask yet).
+        ``grammar`` (or the model's ``grammar``), each draw is from the softmax over the tokens
+        `grammar.allowed_next` permits.
         """
         trackers = None
-        if grammar:
+        if grammar or self.grammar:
             from sreinforce.chem.grammar import GrammarTracker
 
             trackers = [GrammarTracker() for _ in range(n)]
@@ -139,6 +153,28 @@ class StackGRU(nn.Module):
             if not alive.any():
                 break
         return torch.stack(ids, 1).numpy(), torch.stack(masks, 1).numpy()
+
+
+#: The logit of a token the grammar mask forbids: finite, so that 0 * log 0 terms are 0.
+MASKED_LOGIT = -1e9
+
+
+def legal_mask(ids: torch.Tensor) -> torch.Tensor:
+    """The grammar mask of a padded batch (B, T) of sequences, (B, T-1, 45): row t is
+    `grammar.allowed_next` after ``ids[b, 1:t+1]`` through each sequence's end or first syntax
+    error (`grammar.legal_next`), every token after it; the target token ``ids[b, t+1]`` is
+    always allowed, so a sequence drawn without the mask (S-ReLeaSE's formula steps) keeps a
+    finite log-probability."""
+    from sreinforce.chem.grammar import legal_next
+
+    ids_np = ids.numpy()
+    legal = np.ones((ids_np.shape[0], ids_np.shape[1] - 1, N_TOKENS), dtype=bool)
+    for b, row in enumerate(ids_np):
+        ok, _ = legal_next(row)
+        legal[b, :len(ok)] = ok
+    legal[np.arange(len(ids_np))[:, None], np.arange(ids_np.shape[1] - 1)[None, :],
+          ids_np[:, 1:]] = True
+    return torch.from_numpy(legal)
 
 
 def save(model: StackGRU, path, meta: dict | None = None) -> None:

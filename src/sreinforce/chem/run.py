@@ -41,6 +41,7 @@ def run(config: ReleaseConfig, out: Path, generator: str | None = None,
     for name in ("iterations.csv",):
         (out / name).unlink(missing_ok=True)
     model, gen_meta = weights.generator(generator)
+    model.grammar = config.grammar_mask  # the "before" row is the policy the run starts from
     predictor, pred_meta = weights.predictor(config.predictor)
     corpus = tuple(load_corpus())
     corpus_canon, corpus_heavy = corpus_stats(corpus)
@@ -138,7 +139,8 @@ def run(config: ReleaseConfig, out: Path, generator: str | None = None,
     from sreinforce.chem.generator import save as save_generator
 
     save_generator(model, out / "generator_finetuned.pt", {"finetuned_from": generator
-                                                           or "shipped"})
+                                                           or "shipped",
+                                                           "grammar_mask": config.grammar_mask})
     _write_samples(out / "samples_before.csv", before_rows)
     _write_samples(out / "samples_after.csv", after_rows)
     write_report(out, summary, result["rows"], before_rows, after_rows, config,

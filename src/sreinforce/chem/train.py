@@ -25,7 +25,7 @@ import torch.nn.functional as F
 from sreinforce.algorithms.losses import is_loss
 from sreinforce.chem.anchor import PriorAnchor
 from sreinforce.chem.config import ReleaseConfig
-from sreinforce.chem.generator import StackGRU
+from sreinforce.chem.generator import StackGRU, legal_mask
 from sreinforce.chem.reward import RepeatLimited, RewardFn
 from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy
 from sreinforce.chem.vocab import N_TOKENS, finished_smiles, pad_ids
@@ -79,10 +79,11 @@ def discounted_weights(rewards: np.ndarray, mask: np.ndarray, gamma: float) -> n
 
 
 def prior_kl(full_logp: torch.Tensor, prior: StackGRU, ids: torch.Tensor,
-             tmask: torch.Tensor) -> torch.Tensor:
-    """sum over the batch's predicted positions of KL(pi_theta || pi_prior), shape ()."""
+             tmask: torch.Tensor, legal: torch.Tensor | None = None) -> torch.Tensor:
+    """sum over the batch's predicted positions of KL(pi_theta || pi_prior), shape (); under
+    the grammar mask ``legal`` both policies are the masked ones."""
     with torch.no_grad():
-        prior_logp = F.log_softmax(prior(ids), dim=-1)
+        prior_logp = F.log_softmax(prior(ids, legal), dim=-1)
     kl = (full_logp.exp() * (full_logp - prior_logp)).sum(-1)
     return (kl * tmask).sum()
 
@@ -114,14 +115,15 @@ def policy_step(model: StackGRU, opt: torch.optim.Optimizer, batch: dict[str, An
     the batch's `grammar_nll` / B (a dense syntax signal at every sampled prefix)."""
     ids, mask = pad_ids(batch["seqs"])
     ids_t, mask_t = torch.from_numpy(ids), torch.from_numpy(mask)
-    logp, full_logp = model.token_logp(ids_t, mask_t, full=True)
+    legal = legal_mask(ids_t) if model.grammar else None
+    logp, full_logp = model.token_logp(ids_t, mask_t, full=True, legal=legal)
     tmask = mask[:, 1:]
     rewards = batch["rewards"]
     stats: dict[str, float] = {}
     use_prior = prior is not None and config.kl_coef > 0
     if use_prior and config.kl_reward:
         with torch.no_grad():
-            prior_lp = F.log_softmax(prior(ids_t), dim=-1).gather(
+            prior_lp = F.log_softmax(prior(ids_t, legal), dim=-1).gather(
                 -1, ids_t[:, 1:, None])[..., 0]
             seq_kl = ((logp.detach() - prior_lp) * torch.from_numpy(tmask)).sum(1).double()
         rewards = rewards - config.kl_coef * seq_kl.numpy()
@@ -138,7 +140,7 @@ def policy_step(model: StackGRU, opt: torch.optim.Optimizer, batch: dict[str, An
     else:
         loss = -(logp * w).sum() / B
     if use_prior and not config.kl_reward:
-        kl = prior_kl(full_logp, prior, ids_t, torch.from_numpy(tmask)) / B
+        kl = prior_kl(full_logp, prior, ids_t, torch.from_numpy(tmask), legal) / B
         loss = loss + config.kl_coef * kl
         stats["kl_prior"] = float(kl.detach())
     if config.grammar_coef > 0:
@@ -222,6 +224,7 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
     torch.manual_seed(config.seed)
     gen = torch.Generator().manual_seed(config.seed)
     np_rng = np.random.default_rng(config.seed)
+    model.grammar = config.grammar_mask  # before the prior's copy: it is masked too
     opt = generator_lr_opt(model, config)
     prior, anchor = None, None
     if config.kl_coef > 0 or config.anchor_coef > 0:
