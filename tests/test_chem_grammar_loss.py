@@ -64,3 +64,72 @@ def test_grammar_coef_is_validated():
     for bad in (-1.0, float("nan"), float("inf")):
         with pytest.raises(UserError, match="grammar_coef"):
             ReleaseConfig(grammar_coef=bad).validate()
+
+
+def test_masked_policy_scores_what_it_samples():
+    """--grammar-mask: StackGRU.grammar samples under the mask and its log-probabilities are
+    the masked softmax's: the legal tokens sum to 1, the forbidden ones are 0 exactly."""
+    from sreinforce.chem.generator import legal_mask
+
+    torch.manual_seed(0)
+    model = StackGRU(TINY)
+    model.grammar = True
+    ids, mask = model.sample(40, torch.Generator().manual_seed(1))
+    seqs = [row[m] for row, m in zip(ids, mask, strict=True)]
+    for seq in seqs:  # every drawn token is one the mask allowed
+        ok, n = legal_next(seq)
+        assert all(ok[t, seq[t + 1]] for t in range(n)) and n == len(seq) - 1
+    ids_t, mask_t = (torch.from_numpy(a) for a in pad_ids(seqs))
+    legal = legal_mask(ids_t)
+    with torch.no_grad():
+        logp, full = model.token_logp(ids_t, mask_t, full=True)
+        model.grammar = False
+        plain, plain_full = model.token_logp(ids_t, mask_t, full=True)
+    tm = mask_t[:, 1:]
+    p = full.exp()
+    assert torch.allclose((p * legal).sum(-1)[tm], torch.ones(int(tm.sum())), atol=1e-5)
+    assert float(p[~legal].max()) == 0.0 and torch.isfinite(full).all()
+    # masked log pi = unmasked log pi - log P(legal) at every counted position
+    legal_mass = torch.logsumexp(plain_full.masked_fill(~legal, float("-inf")), -1)
+    assert torch.allclose(logp[tm], (plain - legal_mass)[tm], atol=1e-4)
+    assert float((logp - plain)[tm].sum()) > 0.1  # the tiny net puts mass on illegal tokens
+    # a token the mask forbids, in a sequence drawn without it, stays allowed (finite logp)
+    bad = torch.from_numpy(pad_ids([np.array(encode("C)C"))])[0])
+    assert legal_mask(bad)[0, 1, INDEX[")"]]
+
+
+def test_masked_step_scores_with_the_masked_log_probabilities():
+    """policy_step on the masked policy: its loss is -(1/B) sum R log pi_masked, and the KL to
+    the (masked) prior is finite, 0 before the first step."""
+    import copy
+
+    torch.manual_seed(0)
+    model = StackGRU(TINY)
+    model.grammar = True
+    prior = copy.deepcopy(model).requires_grad_(False)
+    seqs = [np.array(encode("C1CC1")), np.array(encode("CO"))]
+    ids, mask = (torch.from_numpy(a) for a in pad_ids(seqs))
+    with torch.no_grad():
+        masked = float(model.token_logp(ids, mask).sum())
+        model.grammar = False
+        plain = float(model.token_logp(ids, mask).sum())
+        model.grammar = True
+    assert masked - plain > 0.1
+    batch = {"seqs": seqs, "rewards": np.ones(2), "behavior_logp": [None, None]}
+    config = ReleaseConfig(grammar_mask=True, kl_coef=0.5, baseline="none", gamma=1.0)
+    opt = torch.optim.Adam(model.parameters(), lr=1e-2)
+    stats = policy_step(model, opt, batch, config, use_is=False, prior=prior)
+    assert stats["loss"] == pytest.approx(-masked / 2, rel=1e-5)
+    assert stats["kl_prior"] == pytest.approx(0.0, abs=1e-6)
+    stats = policy_step(model, opt, batch, config, use_is=False, prior=prior)
+    assert 0 < stats["kl_prior"] < 10
+
+
+def test_grammar_mask_is_validated():
+    from sreinforce.errors import UserError
+
+    with pytest.raises(UserError, match="use one of them"):
+        ReleaseConfig(grammar_mask=True, grammar_coef=1.0).validate()
+    with pytest.raises(UserError, match="--algo release"):
+        ReleaseConfig(grammar_mask=True, algo="s-release").validate()
+    ReleaseConfig(grammar_mask=True).validate()

@@ -140,8 +140,10 @@ class StackGRU(nn.Module):
             if trackers is not None:
                 from sreinforce.chem.grammar import allowed_next
 
-                allowed = torch.from_numpy(np.stack([allowed_next(t) for t in trackers]))
-                logits = logits.masked_fill(~allowed, float("-inf"))
+                allowed = np.ones((n, N_TOKENS), dtype=bool)  # a finished row draws '>'
+                for i in torch.nonzero(alive)[:, 0].tolist():
+                    allowed[i] = allowed_next(trackers[i])
+                logits = logits.masked_fill(~torch.from_numpy(allowed), float("-inf"))
             token = torch.multinomial(F.softmax(logits, dim=-1), 1, generator=generator)[:, 0]
             token = torch.where(alive, token, torch.full_like(token, END_ID))
             if trackers is not None:
