@@ -133,3 +133,16 @@ def test_grammar_mask_is_validated():
     with pytest.raises(UserError, match="--algo release"):
         ReleaseConfig(grammar_mask=True, algo="s-release").validate()
     ReleaseConfig(grammar_mask=True).validate()
+
+
+def test_grammar_mask_clashes_are_one_line_errors(capsys, tmp_path):
+    from sreinforce.cli import main
+
+    for extra, needle in ((["--algo", "s-release"], "--algo release"),
+                          (["--grammar-coef", "1"], "use one of them")):
+        out = tmp_path / "x"
+        assert main(["chem", "train", "--grammar-mask", *extra, "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and needle in err, err
+        assert not out.exists()
+

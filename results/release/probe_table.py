@@ -2,6 +2,7 @@
 
     python results/release/probe_table.py anchor     # "A forward-KL anchor"
     python results/release/probe_table.py grammar    # "Training with the grammar mask"
+    python results/release/probe_table.py mask       # "The masked policy"
 
 Each row is a run directory's summary.json (10,000 molecules after fine-tuning); the in-range
 share is of the valid molecules (chem/evaluate.py).
@@ -30,6 +31,17 @@ TABLES = {
                 ("grammar/rel0-mask", "recipe, every draw masked (probe patch)"),
                 ("grammar/rel0-k0-a2-mask",
                  "recipe, `--kl-coef 0 --anchor-coef 2`, every draw masked (probe patch)")],
+    "mask": [RECIPE, K0A2,
+             ("grammar/rel0-gm", "recipe + `--grammar-mask`"),
+             ("grammar/rel0-gm-sim25", "recipe + mask + `--similarity-bucket 25`"),
+             ("grammar/rel0-gm-a05", "recipe + mask + `--anchor-coef 0.5`"),
+             ("grammar/rel0-gm-sim25-a05", "recipe + mask + sim 25 + anchor 0.5"),
+             ("grammar/rel0-gm-sim25-a1", "recipe + mask + sim 25 + anchor 1"),
+             ("grammar/rel0-k0-a2-gm", "recipe, `--kl-coef 0 --anchor-coef 2` + mask"),
+             ("grammar/rel0-gm-a1-it100", "recipe + mask + anchor 1, `--n-iterations 100`"),
+             ("grammar/rel0-gm-a1-b20", "recipe + mask + anchor 1, `--n-policy-replay 20`"),
+             ("grammar/rel0-gm-a1-b20-lr3", "recipe + mask + anchor 1, replay 20, `--lr 3e-3`"),
+             ("grammar/rel0-gm-a1-b40", "recipe + mask + anchor 1, `--n-policy-replay 40`")],
 }
 
 if __name__ == "__main__":
