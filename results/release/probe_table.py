@@ -41,7 +41,10 @@ TABLES = {
              ("grammar/rel0-gm-a1-it100", "recipe + mask + anchor 1, `--n-iterations 100`"),
              ("grammar/rel0-gm-a1-b20", "recipe + mask + anchor 1, `--n-policy-replay 20`"),
              ("grammar/rel0-gm-a1-b20-lr3", "recipe + mask + anchor 1, replay 20, `--lr 3e-3`"),
-             ("grammar/rel0-gm-a1-b40", "recipe + mask + anchor 1, `--n-policy-replay 40`")],
+             ("grammar/rel0-gm-a1-b40", "recipe + mask + anchor 1, `--n-policy-replay 40`"),
+             ("grammar/rel0-gm-a1-b40-ro0", "recipe + mask + anchor 1, replay 40, `--reward-out 0`"),
+             ("grammar/rel0-gm-a05-b40", "recipe + mask + anchor 0.5, replay 40"),
+             ("grammar/rel0-gm-a05-b80", "recipe + mask + anchor 0.5, replay 80")],
 }
 
 if __name__ == "__main__":
