@@ -146,3 +146,29 @@ def test_grammar_mask_clashes_are_one_line_errors(capsys, tmp_path):
         assert err.count("\n") == 1 and needle in err, err
         assert not out.exists()
 
+
+
+def test_masked_run_end_to_end_with_shipped_weights(tmp_path):
+    """chem train --grammar-mask with the anchor, tiny budget: the run is masked from its
+    before row to its after row (what ends parses), and the saved generator says so."""
+    import csv
+
+    from rdkit import Chem, RDLogger
+
+    from sreinforce.chem.generator import load
+    from sreinforce.chem.run import run
+
+    RDLogger.DisableLog("rdApp.*")
+    config = ReleaseConfig(grammar_mask=True, anchor_coef=0.5, n_iterations=2, n_policy=2,
+                           n_policy_replay=8, n_to_generate=16, eval_n=60, fcd_n=10,
+                           baseline="mean", max_tries=1)
+    summary = run(config, tmp_path / "run", log=lambda _: None)
+    for name in ("samples_before.csv", "samples_after.csv"):
+        with open(tmp_path / "run" / name) as f:
+            smiles = [r["smiles"] for r in csv.DictReader(f)]
+        ended = [s for s in smiles if s]
+        assert len(smiles) == 60 and len(ended) >= 45
+        assert sum(Chem.MolFromSmiles(s, sanitize=False) is None for s in ended) <= 2
+    assert summary["after"]["validity"] > 0.6 and summary["anchor_molecules"] > 0
+    _, meta = load(tmp_path / "run" / "generator_finetuned.pt")
+    assert meta["grammar_mask"] is True
