@@ -9,6 +9,7 @@ from sreinforce.chem.generator import GeneratorConfig, StackGRU
 from sreinforce.chem.grammar import GrammarTracker, allowed_next, legal_next
 from sreinforce.chem.train import grammar_nll, policy_step
 from sreinforce.chem.vocab import END_ID, INDEX, encode, pad_ids
+from sreinforce.chem.vocab import finished_smiles as finished
 
 TINY = GeneratorConfig(hidden=16, stack_width=4, stack_depth=8, embedding=8, max_length=8)
 
@@ -130,16 +131,15 @@ def test_grammar_mask_is_validated():
 
     with pytest.raises(UserError, match="use one of them"):
         ReleaseConfig(grammar_mask=True, grammar_coef=1.0).validate()
-    with pytest.raises(UserError, match="--algo release"):
-        ReleaseConfig(grammar_mask=True, algo="s-release").validate()
     ReleaseConfig(grammar_mask=True).validate()
+    ReleaseConfig(grammar_mask=True, algo="s-release").validate()
 
 
 def test_grammar_mask_clashes_are_one_line_errors(capsys, tmp_path):
     from sreinforce.cli import main
 
-    for extra, needle in ((["--algo", "s-release"], "--algo release"),
-                          (["--grammar-coef", "1"], "use one of them")):
+    for extra, needle in ((["--grammar-coef", "1"], "use one of them"),
+                          (["--grammar-coef", "0.5", "--algo", "s-release"], "use one of them")):
         out = tmp_path / "x"
         assert main(["chem", "train", "--grammar-mask", *extra, "--out", str(out)]) == 2
         err = capsys.readouterr().err
@@ -148,27 +148,56 @@ def test_grammar_mask_clashes_are_one_line_errors(capsys, tmp_path):
 
 
 
-def test_masked_run_end_to_end_with_shipped_weights(tmp_path):
+@pytest.mark.parametrize("algo", ["release", "s-release"])
+def test_masked_run_end_to_end_with_shipped_weights(tmp_path, algo):
     """chem train --grammar-mask with the anchor, tiny budget: the run is masked from its
-    before row to its after row (what ends parses), and the saved generator says so."""
+    before row to its after row (what ends parses), and the saved generator says so. With
+    S-ReLeaSE the formulas sample under the mask too: their IS steps' log-probabilities are
+    the masked policy's, and what they generate alone keeps the syntax."""
     import csv
 
     from rdkit import Chem, RDLogger
 
     from sreinforce.chem.generator import load
     from sreinforce.chem.run import run
+    from sreinforce.runio import read_json
 
     RDLogger.DisableLog("rdApp.*")
-    config = ReleaseConfig(grammar_mask=True, anchor_coef=0.5, n_iterations=2, n_policy=2,
-                           n_policy_replay=8, n_to_generate=16, eval_n=60, fcd_n=10,
-                           baseline="mean", max_tries=1)
+
+    def broken(smiles):
+        return sum(Chem.MolFromSmiles(s, sanitize=False) is None for s in smiles if s)
+
+    config = ReleaseConfig(algo=algo, grammar_mask=True, anchor_coef=0.5, n_iterations=2,
+                           n_policy=2, n_policy_replay=8, n_to_generate=16, eval_n=60,
+                           fcd_n=10, baseline="mean", max_tries=1, formula_n=40, sr_start=1,
+                           sr_every=1, is_start=2, sr_population=20, sr_generations=2,
+                           sr_sync=True)
     summary = run(config, tmp_path / "run", log=lambda _: None)
     for name in ("samples_before.csv", "samples_after.csv"):
         with open(tmp_path / "run" / name) as f:
             smiles = [r["smiles"] for r in csv.DictReader(f)]
-        ended = [s for s in smiles if s]
-        assert len(smiles) == 60 and len(ended) >= 45
-        assert sum(Chem.MolFromSmiles(s, sanitize=False) is None for s in ended) <= 2
+        assert len(smiles) == 60 and sum(map(bool, smiles)) >= 45 and broken(smiles) <= 2
     assert summary["after"]["validity"] > 0.6 and summary["anchor_molecules"] > 0
     _, meta = load(tmp_path / "run" / "generator_finetuned.pt")
     assert meta["grammar_mask"] is True
+    if algo == "s-release":
+        from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy
+        from sreinforce.symbolic.expression import Expression
+
+        saved = read_json(tmp_path / "run" / "formulas.json")
+        assert saved["grammar_mask"] is True and summary["formula_only"]["n"] == 40
+        exprs = [Expression.from_json(e) for e in saved["final"]]
+        rng = np.random.default_rng(0)
+        for grammar in (True, False):
+            sym = SymbolicTokenPolicy(exprs, saved["state"], np.array(saved["final_bounds"]),
+                                      grammar=grammar)
+            seqs, logps = sym.sample(60, 100, rng)
+            if grammar:  # every drawn token legal, and its log-probability the masked one
+                for seq, lp in zip(seqs, logps, strict=True):
+                    ok, n = legal_next(seq)
+                    assert n == len(seq) - 1 and all(ok[t, seq[t + 1]] for t in range(n))
+                    assert np.all(lp <= 0) and np.all(np.isfinite(lp))
+                masked_broken = broken([finished(s) for s in seqs])
+            else:
+                plain_broken = broken([finished(s) for s in seqs])
+        assert masked_broken <= 2 and plain_broken > masked_broken

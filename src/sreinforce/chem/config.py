@@ -72,7 +72,9 @@ class ReleaseConfig:
     (policy steps, monitoring, the anchor's prior draws, both evaluations) is from the softmax
     over the tokens `grammar.allowed_next` permits, and the loss and the KL to the prior score
     the samples with those masked log-probabilities: the policy gradient of the policy that
-    drew them (`StackGRU.grammar`). ReLeaSE only (the formulas are fitted unmasked)."""
+    drew them (`StackGRU.grammar`). S-ReLeaSE's formulas are fitted to the unmasked network's
+    log-probabilities and sample under the same mask (`SymbolicTokenPolicy.grammar`), so the
+    IS ratio is of two masked policies."""
     repeat_limit: int = 0
     """Memory of the fine-tuning (not in ReLeaSE or the paper; 0 = off): a molecule (canonical
     SMILES) earns reward_in for its first ``repeat_limit`` in-range samples in policy steps;
@@ -201,9 +203,6 @@ class ReleaseConfig:
         if self.grammar_mask and self.grammar_coef > 0:
             raise UserError("--grammar-coef has nothing to teach under --grammar-mask (the mask "
                             "already keeps the syntax): use one of them")
-        if self.grammar_mask and self.algo != "release":
-            raise UserError("--grammar-mask is for --algo release (S-ReLeaSE's formulas are "
-                            "fitted to the unmasked generator)")
         if self.kl_reward and not self.kl_coef > 0:
             raise UserError("kl_reward weighs the KL by kl_coef: set --kl-coef > 0 with it")
         if not (self.lr > 0 and math.isfinite(self.lr)):

@@ -70,7 +70,7 @@ def final_fits(model: StackGRU, config: ReleaseConfig,
                                                                     _SEED_OFFSET + c, k),
                          "X": X, "y": Y[:, k], "warm": None}) for k in range(Y.shape[1])]
         policy = SymbolicTokenPolicy([Expression.from_json(f["expression"]) for f in fits],
-                                     config.state, bounds)
+                                     config.state, bounds, grammar=config.grammar_mask)
         v, _ = _validity(policy, FINAL_VAL_N, max_length, np.random.default_rng([config.seed,
                                                                                 18, c]))
         candidates.append((v, policy))

@@ -109,6 +109,7 @@ def run(config: ReleaseConfig, out: Path, generator: str | None = None,
         sym = result["policy"]
         write_json(out / "formulas.json", {
             "tokens": list(TOKENS), "state": config.state, "fits": result["fits"],
+            "grammar_mask": config.grammar_mask,
             "final": [e.to_json() for e in sym.formulas],
             "final_bounds": None if sym.bounds is None else sym.bounds.tolist()})
         seqs, _ = sym.sample(config.formula_n, model.config.max_length,
@@ -127,6 +128,7 @@ def run(config: ReleaseConfig, out: Path, generator: str | None = None,
         final, final_smiles, record = final_fits(model, config, log)
         write_json(out / "final_formulas.json", {
             "tokens": list(TOKENS), "state": config.state, **record,
+            "grammar_mask": config.grammar_mask,
             "final": [e.to_json() for e in final.formulas],
             "final_bounds": None if final.bounds is None else final.bounds.tolist()})
         fin_metrics, fin_rows = metrics(final_smiles, full=False)

@@ -29,7 +29,7 @@ class SymbolicTokenPolicy:
     """pi_sym over the 45 tokens from 45 `Expression`s of the state (design ``design``)."""
 
     def __init__(self, formulas: list[Expression], design: str = "fingerprint",
-                 bounds: np.ndarray | None = None) -> None:
+                 bounds: np.ndarray | None = None, grammar: bool = False) -> None:
         if len(formulas) != N_TOKENS:
             raise ValueError(f"need {N_TOKENS} formulas, got {len(formulas)}")
         self.design = check_design(design)
@@ -37,6 +37,10 @@ class SymbolicTokenPolicy:
         if any(f.n_features != n for f in formulas):
             raise ValueError(f"formulas must take the {n} features of the '{design}' state")
         self.formulas = formulas
+        self.grammar = grammar
+        """With ``grammar`` `sample` draws from pi_sym renormalised over the tokens
+        `grammar.allowed_next` permits (the masked policy of `--grammar-mask`), and returns
+        those masked log-probabilities."""
         self.bounds = None if bounds is None else np.asarray(bounds, dtype=np.float64)
         if self.bounds is not None and self.bounds.shape != (2, N_TOKENS):
             raise ValueError(f"bounds must have shape (2, {N_TOKENS})")
@@ -64,6 +68,11 @@ class SymbolicTokenPolicy:
             if not alive:
                 break
             lp = self.log_probs(np.stack([trackers[i].vector for i in alive]))
+            if self.grammar:
+                from sreinforce.chem.grammar import allowed_next
+
+                ok = np.stack([allowed_next(trackers[i].grammar) for i in alive])
+                lp = log_softmax(np.where(ok, lp, -np.inf))
             p = np.exp(lp)
             u = rng.random(len(alive))
             tokens = np.minimum((p.cumsum(axis=1) < u[:, None]).sum(axis=1), N_TOKENS - 1)

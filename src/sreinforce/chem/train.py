@@ -163,7 +163,9 @@ def policy_step(model: StackGRU, opt: torch.optim.Optimizer, batch: dict[str, An
 def sr_data(model: StackGRU, seqs: list[np.ndarray], rewards: np.ndarray,
             config: ReleaseConfig) -> tuple[np.ndarray, np.ndarray, dict[str, Any]] | None:
     """The fit's data: states X of the valid molecules' prefixes and Y = log pi_theta(k | s),
-    k = 0..44, under the current network; None when no molecule is valid."""
+    k = 0..44, under the current network; None when no molecule is valid. Under the grammar
+    mask Y is the unmasked network's (the masked one is -1e9 on the forbidden tokens, which a
+    formula cannot fit); the formula policy applies the mask itself when it samples."""
     from sreinforce.chem.state import prefix_states
 
     keep = [s for s, r in zip(seqs, rewards, strict=True) if r != 0]
@@ -172,7 +174,9 @@ def sr_data(model: StackGRU, seqs: list[np.ndarray], rewards: np.ndarray,
     X = np.concatenate([prefix_states(finished_smiles(s), config.state) for s in keep])
     ids, mask = pad_ids(keep)
     with torch.no_grad():
-        logits = F.log_softmax(model(torch.from_numpy(ids)), dim=-1).double().numpy()
+        ids_t = torch.from_numpy(ids)
+        unmasked = torch.ones(ids.shape[0], ids.shape[1] - 1, N_TOKENS, dtype=torch.bool)
+        logits = F.log_softmax(model(ids_t, unmasked), dim=-1).double().numpy()
     Y = logits[mask[:, 1:]]
     changed = float(np.mean(np.any(X[1:] != X[:-1], axis=1))) if len(X) > 1 else 0.0
     return X, Y, {"rows": len(X), "state_changed_share": changed}
@@ -188,7 +192,8 @@ def distiller(config: ReleaseConfig) -> tuple[Distiller, deque]:
     bounds: deque[np.ndarray | None] = deque()
 
     def policy(exprs: dict[str, Expression]) -> SymbolicTokenPolicy:
-        return SymbolicTokenPolicy(list(exprs.values()), config.state, bounds.popleft())
+        return SymbolicTokenPolicy(list(exprs.values()), config.state, bounds.popleft(),
+                                   grammar=config.grammar_mask)
 
     def fidelity(fit: Fit) -> dict[str, Any]:
         lp = fit.policy.log_probs(fit.X)
