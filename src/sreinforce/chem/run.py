@@ -103,13 +103,15 @@ def run(config: ReleaseConfig, out: Path, generator: str | None = None,
     }
     if config.anchor_coef > 0:
         summary["anchor_molecules"] = int(result["anchor_molecules"])
+    # formulas trained under the mask say so (the key is absent otherwise: older runs' bytes)
+    masked = {"grammar_mask": True} if config.grammar_mask else {}
     if config.algo == "s-release" and result["policy"] is not None:
         from sreinforce.chem.vocab import TOKENS
 
         sym = result["policy"]
         write_json(out / "formulas.json", {
             "tokens": list(TOKENS), "state": config.state, "fits": result["fits"],
-            "grammar_mask": config.grammar_mask,
+            **masked,
             "final": [e.to_json() for e in sym.formulas],
             "final_bounds": None if sym.bounds is None else sym.bounds.tolist()})
         seqs, _ = sym.sample(config.formula_n, model.config.max_length,
@@ -127,8 +129,7 @@ def run(config: ReleaseConfig, out: Path, generator: str | None = None,
 
         final, final_smiles, record = final_fits(model, config, log)
         write_json(out / "final_formulas.json", {
-            "tokens": list(TOKENS), "state": config.state, **record,
-            "grammar_mask": config.grammar_mask,
+            "tokens": list(TOKENS), "state": config.state, **record, **masked,
             "final": [e.to_json() for e in final.formulas],
             "final_bounds": None if final.bounds is None else final.bounds.tolist()})
         fin_metrics, fin_rows = metrics(final_smiles, full=False)
