@@ -203,7 +203,12 @@ def add_commands(sub) -> None:
     p.add_argument("--grammar-mask", action="store_true", default=None,
                    help="fine-tune the masked policy: sample every token under the SMILES "
                         "syntax mask and score the samples with the masked log-probabilities "
-                        "(ReLeaSE only; not in ReLeaSE's code)")
+                        "(not in ReLeaSE's code)")
+    p.add_argument("--sr-unmasked-targets", dest="sr_masked_targets", action="store_false",
+                   default=None,
+                   help="s-release with --grammar-mask: fit the formulas to the unmasked "
+                        "network's log-probabilities (default: the masked policy's, each "
+                        "token on the states where it is legal)")
     p.add_argument("--kl-reward", action="store_true", default=None,
                    help="--kl-coef weighs the sequence's log-ratio to the pretrained generator "
                         "in its reward (Sequence Tutor's KL-regularised objective) instead of a "

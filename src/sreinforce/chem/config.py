@@ -72,9 +72,14 @@ class ReleaseConfig:
     (policy steps, monitoring, the anchor's prior draws, both evaluations) is from the softmax
     over the tokens `grammar.allowed_next` permits, and the loss and the KL to the prior score
     the samples with those masked log-probabilities: the policy gradient of the policy that
-    drew them (`StackGRU.grammar`). S-ReLeaSE's formulas are fitted to the unmasked network's
-    log-probabilities and sample under the same mask (`SymbolicTokenPolicy.grammar`), so the
-    IS ratio is of two masked policies."""
+    drew them (`StackGRU.grammar`). S-ReLeaSE's formulas sample under the same mask
+    (`SymbolicTokenPolicy.grammar`), so the IS ratio is of two masked policies, and are fitted
+    to the masked policy's log-probabilities (``sr_masked_targets``)."""
+    sr_masked_targets: bool = True
+    """With ``grammar_mask``: each token's formula is fitted to log pi_masked(k | s) on the
+    states where k is legal (`train.sr_data`); False fits every token on every state to the
+    unmasked network's log pi_theta(k | s), whose forbidden tokens the masked loss never
+    trains (formulas alone 0.4% and 10.7% valid on seeds 0 and 1, results/release/grammar)."""
     repeat_limit: int = 0
     """Memory of the fine-tuning (not in ReLeaSE or the paper; 0 = off): a molecule (canonical
     SMILES) earns reward_in for its first ``repeat_limit`` in-range samples in policy steps;

@@ -27,8 +27,8 @@ from sreinforce.chem.config import ReleaseConfig
 from sreinforce.chem.generator import StackGRU
 from sreinforce.chem.molecules import is_valid
 from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy
-from sreinforce.chem.train import finished_smiles, nn_sample, sr_data
-from sreinforce.distill import fit_one, sr_seed
+from sreinforce.chem.train import finished_smiles, nn_sample, sr_data, target_bounds
+from sreinforce.distill import column, fit_one, sr_seed
 from sreinforce.symbolic.expression import Expression
 
 FINAL_VAL_N = 300
@@ -62,13 +62,14 @@ def final_fits(model: StackGRU, config: ReleaseConfig,
     if n == 0:
         raise RuntimeError("the fine-tuned generator sampled no valid molecule in 5,000 tries")
     X, Y, info = sr_data(model, valid[:n], np.ones(n), cfg)
-    bounds = np.stack([Y.min(0), Y.max(0)]) if config.sr_bounds else None
+    bounds = target_bounds(Y) if config.sr_bounds else None
     max_length = model.config.max_length
     candidates = []
     for c in range(config.final_fits):
         fits = [fit_one({"params": cfg.sr_params(), "seed": sr_seed(config.seed,
                                                                     _SEED_OFFSET + c, k),
-                         "X": X, "y": Y[:, k], "warm": None}) for k in range(Y.shape[1])]
+                         "X": Xk, "y": yk, "warm": None})
+                for k, (Xk, yk) in ((k, column(X, Y, k)) for k in range(Y.shape[1]))]
         policy = SymbolicTokenPolicy([Expression.from_json(f["expression"]) for f in fits],
                                      config.state, bounds, grammar=config.grammar_mask)
         v, _ = _validity(policy, FINAL_VAL_N, max_length, np.random.default_rng([config.seed,

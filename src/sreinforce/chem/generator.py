@@ -84,18 +84,36 @@ class StackGRU(nn.Module):
         h = self.cell(x, h)
         return self.decoder(h), (h, stack)
 
-    def forward(self, ids: torch.Tensor, legal: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(self, ids: torch.Tensor, legal: torch.Tensor | None = None,
+                steps: torch.Tensor | None = None) -> torch.Tensor:
         """Logits (B, T-1, 45) predicting ids[:, 1:] from ids[:, :-1] (teacher forcing).
 
-        With ``grammar`` (or a given ``legal`` mask, (B, T-1, 45) from `legal_mask`) the
-        tokens the mask forbids get the logit MASKED_LOGIT: their probability is 0 exactly
-        and the KL and entropy sums stay finite."""
-        state = self.initial_state(ids.shape[0])
+        With ``steps`` (B,), the number of predictions of each row that count (its unpadded
+        length - 1), a row is advanced only while they last and its later logits are 0: the
+        rows run longest first, and step t computes only the rows still running (work in
+        proportion to the tokens, not B times the longest row; each row's numbers are the
+        same). With ``grammar`` (or a given ``legal`` mask, (B, T-1, 45) from `legal_mask`)
+        the tokens the mask forbids get the logit MASKED_LOGIT: their probability is 0
+        exactly and the KL and entropy sums stay finite."""
+        B, T = ids.shape
+        if steps is None:
+            steps = torch.full((B,), T - 1, dtype=torch.long)
+        steps = steps.long()
+        order = torch.argsort(steps, descending=True, stable=True)
+        running = (steps[order][None, :] > torch.arange(T - 1)[:, None]).sum(1).tolist()
+        sorted_ids = ids[order]
+        state = self.initial_state(B)
         out = []
-        for t in range(ids.shape[1] - 1):
-            logits, state = self.step(ids[:, t], state)
-            out.append(logits)
-        logits = torch.stack(out, dim=1)
+        for t, n in enumerate(running):
+            if n == 0:
+                break
+            logits, state = self.step(sorted_ids[:n, t], (state[0][:n], state[1][:n]))
+            out.append(F.pad(logits, (0, 0, 0, B - n)) if n < B else logits)
+        logits = (torch.stack(out, dim=1) if out
+                  else torch.zeros(B, 0, N_TOKENS))
+        if logits.shape[1] < T - 1:
+            logits = F.pad(logits, (0, 0, 0, T - 1 - logits.shape[1]))
+        logits = logits[torch.argsort(order)]
         if legal is None and self.grammar:
             legal = legal_mask(ids)
         if legal is not None:
@@ -105,8 +123,9 @@ class StackGRU(nn.Module):
     def token_logp(self, ids: torch.Tensor, mask: torch.Tensor, full: bool = False,
                    legal: torch.Tensor | None = None) -> Any:
         """log pi(a_t | prefix) of each target token, (B, T-1), zero where padded; with
-        ``full`` also the log-probabilities of every token at every position, (B, T-1, V)."""
-        logp = F.log_softmax(self(ids, legal), dim=-1)
+        ``full`` also the log-probabilities of every token at every position, (B, T-1, V)
+        (uniform where padded)."""
+        logp = F.log_softmax(self(ids, legal, steps=mask[:, 1:].sum(1)), dim=-1)
         target = ids[:, 1:]
         chosen = logp.gather(-1, target.unsqueeze(-1)).squeeze(-1) * mask[:, 1:]
         return (chosen, logp) if full else chosen
@@ -130,29 +149,39 @@ class StackGRU(nn.Module):
             from sreinforce.chem.grammar import GrammarTracker
 
             trackers = [GrammarTracker() for _ in range(n)]
+        # Only the rows still running go through the network (``rows``: their indices, in
+        # order); a finished row draws '>' with probability 1. The draw is over all n rows,
+        # so the generator's stream, and each running row's numbers, are those of a loop
+        # that advances every row.
         state = self.initial_state(n)
         token = torch.full((n,), START_ID, dtype=torch.long)
         ids = [token]
+        rows = torch.arange(n)
         alive = torch.ones(n, dtype=torch.bool)
         masks = [alive.clone()]
+        finished = torch.zeros(n, N_TOKENS)
+        finished[:, END_ID] = 1.0
         for _ in range(self.config.max_length + 1):
-            logits, state = self.step(token, state)
+            logits, state = self.step(token[rows], state)
             if trackers is not None:
                 from sreinforce.chem.grammar import allowed_next
 
-                allowed = np.ones((n, N_TOKENS), dtype=bool)  # a finished row draws '>'
-                for i in torch.nonzero(alive)[:, 0].tolist():
-                    allowed[i] = allowed_next(trackers[i])
+                allowed = np.stack([allowed_next(trackers[i]) for i in rows.tolist()])
                 logits = logits.masked_fill(~torch.from_numpy(allowed), float("-inf"))
-            token = torch.multinomial(F.softmax(logits, dim=-1), 1, generator=generator)[:, 0]
-            token = torch.where(alive, token, torch.full_like(token, END_ID))
+            probs = finished.clone()
+            probs[rows] = F.softmax(logits, dim=-1)
+            token = torch.multinomial(probs, 1, generator=generator)[:, 0]
+            token[~alive] = END_ID
+            going = token[rows] != END_ID
             if trackers is not None:
-                for i in torch.nonzero(alive & (token != END_ID))[:, 0].tolist():
+                for i in rows[going].tolist():
                     trackers[i].push(TOKENS[int(token[i])])
             ids.append(token)
             masks.append(alive.clone())
             alive = alive & (token != END_ID)
-            if not alive.any():
+            rows = rows[going]
+            state = (state[0][going], state[1][going])
+            if len(rows) == 0:
                 break
         return torch.stack(ids, 1).numpy(), torch.stack(masks, 1).numpy()
 

@@ -239,44 +239,47 @@ def allowed_next(t: GrammarTracker) -> np.ndarray:
     label closed on the atom that opened it; inside ``[...]`` no end, branch or ``[``; after
     ``%`` only digits; never ``<`` or newline.
     Syntax only: valence and aromaticity stay RDKit's to judge."""
-    ok = np.zeros(len(TOKENS), dtype=bool)
     if t.percent is not None:
-        ok[_DIGITS] = True
-        return ok
+        return _AFTER_PERCENT.copy()
     if t.bracket is not None:
-        ok[:] = True
-        ok[[_ID[START], _ID[END], _ID[NEWLINE], _ID["("], _ID[")"], _ID["["]]] = False
-        return ok
-    bondable = (t.current is not None and not t.pending
-                and (t.last.isalpha() or t.last in "])0123456789"))
-    ok[_ATOM_START] = True
-    if t.pending or t.last in "(." or t.last == START:  # an atom must come next
-        if t.pending and t.current is not None and t.last not in "(.":
-            ok[_DIGITS] = True  # a bond symbol may precede a ring label: C=1
-            ok[_ID["%"]] = True
-        if t.last == "(":
-            ok[_BONDS] = True  # or a bond symbol first: C(=O)
-        return ok
-    if bondable:
-        ok[_BONDS] = True
-        ok[_ID["."]] = True
-        ok[_ID["("]] = True
-        ok[_DIGITS] = True
-        ok[_ID["%"]] = True
+        return _IN_BRACKET.copy()
+    last = t.last
+    if t.pending or last in "(." or last == START:  # an atom must come next
+        if last == "(":
+            return _AFTER_OPEN.copy()  # or a bond symbol first: C(=O)
+        if t.pending and t.current is not None and last != ".":
+            return _ATOM_OR_LABEL.copy()  # a bond symbol may precede a ring label: C=1
+        return _ATOM.copy()
+    if t.current is not None and (last.isalpha() or last in "])0123456789"):  # bondable
+        ok = _BONDABLE.copy()
         for label, ring in t.rings.items():  # no ring bond from an atom to itself
             if len(label) == 1 and ring.atoms_at_open == t.atoms:
                 ok[_ID[label]] = False
-        branch_atoms = (t.atoms - t.branches[-1][1]) if t.branches else 0
-        ok[_ID[")"]] = bool(t.branches) and branch_atoms > 0
-        ok[_ID[END]] = not t.branches and not t.rings
-    # letters that only continue an atom (l of Cl, r of Br, e/i of Se/Si inside brackets)
-    ok[_ID["l"]] = t.last == "C"
-    ok[_ID["r"]] = t.last == "B"
-    ok[[_ID["e"], _ID["i"]]] = False
-    ok[[_ID["A"], _ID["H"]]] = False
-    ok[[_ID["+"], _ID["@"]]] = False
-    ok[[_ID[START], _ID[NEWLINE], _ID["]"]]] = False
+        if t.branches:
+            ok[_CLOSE] = t.atoms > t.branches[-1][1]
+        elif not t.rings:
+            ok[_END] = True
+    else:
+        ok = _ATOM.copy()
+    # letters that only continue an atom (l of Cl, r of Br)
+    ok[_L] = last == "C"
+    ok[_R] = last == "B"
     return ok
+
+
+def _mask(ids) -> np.ndarray:
+    ok = np.zeros(len(TOKENS), dtype=bool)
+    ok[list(ids)] = True
+    return ok
+
+
+_END, _CLOSE, _L, _R = _ID[END], _ID[")"], _ID["l"], _ID["r"]
+_AFTER_PERCENT = _mask(_DIGITS)
+_IN_BRACKET = ~_mask([_ID[START], _ID[END], _ID[NEWLINE], _ID["("], _ID[")"], _ID["["]])
+_ATOM = _mask(_ATOM_START)
+_AFTER_OPEN = _mask(_ATOM_START + _BONDS)
+_ATOM_OR_LABEL = _mask(_ATOM_START + _DIGITS + [_ID["%"]])
+_BONDABLE = _mask(_ATOM_START + _BONDS + [_ID["."], _ID["("], _ID["%"]] + _DIGITS)
 
 
 def legal_next(seq: np.ndarray) -> tuple[np.ndarray, int]:

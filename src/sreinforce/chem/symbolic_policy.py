@@ -45,8 +45,9 @@ class SymbolicTokenPolicy:
         if self.bounds is not None and self.bounds.shape != (2, N_TOKENS):
             raise ValueError(f"bounds must have shape (2, {N_TOKENS})")
 
-    def log_probs(self, states: np.ndarray) -> np.ndarray:
-        """(n, 45) log pi_sym(k | s) for states (n, n_features)."""
+    def log_probs(self, states: np.ndarray, legal: np.ndarray | None = None) -> np.ndarray:
+        """(n, 45) log pi_sym(k | s) for states (n, n_features); with ``legal`` (n, 45) the
+        distribution renormalised over each row's legal tokens (-inf elsewhere)."""
         cols = []
         for f in self.formulas:
             v = np.broadcast_to(np.asarray(f.evaluate(states), dtype=np.float64),
@@ -55,6 +56,8 @@ class SymbolicTokenPolicy:
         z = np.clip(np.stack(cols, axis=1), -LOGIT_CLIP, LOGIT_CLIP)
         if self.bounds is not None:
             z = np.clip(z, self.bounds[0], self.bounds[1])
+        if legal is not None:
+            z = np.where(legal, z, -np.inf)
         return log_softmax(z)
 
     def sample(self, n: int, max_length: int, rng: np.random.Generator

@@ -83,7 +83,7 @@ def prior_kl(full_logp: torch.Tensor, prior: StackGRU, ids: torch.Tensor,
     """sum over the batch's predicted positions of KL(pi_theta || pi_prior), shape (); under
     the grammar mask ``legal`` both policies are the masked ones."""
     with torch.no_grad():
-        prior_logp = F.log_softmax(prior(ids, legal), dim=-1)
+        prior_logp = F.log_softmax(prior(ids, legal, steps=tmask.sum(1)), dim=-1)
     kl = (full_logp.exp() * (full_logp - prior_logp)).sum(-1)
     return (kl * tmask).sum()
 
@@ -113,17 +113,26 @@ def policy_step(model: StackGRU, opt: torch.optim.Optimizer, batch: dict[str, An
     plus ``anchor_coef`` times the negative log-likelihood of the ``anchor`` molecules summed
     over them and divided by ``anchor_batch`` (`chem.anchor`), plus ``grammar_coef`` times
     the batch's `grammar_nll` / B (a dense syntax signal at every sampled prefix)."""
-    ids, mask = pad_ids(batch["seqs"])
-    ids_t, mask_t = torch.from_numpy(ids), torch.from_numpy(mask)
-    legal = legal_mask(ids_t) if model.grammar else None
-    logp, full_logp = model.token_logp(ids_t, mask_t, full=True, legal=legal)
+    B = len(batch["seqs"])
+    anchor = anchor or []
+    # one teacher-forced pass over the batch and the anchor molecules (rows B onwards)
+    all_ids, all_mask = pad_ids(list(batch["seqs"]) + list(anchor))
+    all_ids_t = torch.from_numpy(all_ids)
+    all_legal = legal_mask(all_ids_t) if model.grammar else None
+    all_logp, all_full = model.token_logp(all_ids_t, torch.from_numpy(all_mask), full=True,
+                                          legal=all_legal)
+    ids, mask = all_ids[:B], all_mask[:B]
+    ids_t, mask_t = all_ids_t[:B], torch.from_numpy(mask)
+    legal = None if all_legal is None else all_legal[:B]
+    logp, full_logp = all_logp[:B], all_full[:B]
     tmask = mask[:, 1:]
     rewards = batch["rewards"]
     stats: dict[str, float] = {}
     use_prior = prior is not None and config.kl_coef > 0
     if use_prior and config.kl_reward:
         with torch.no_grad():
-            prior_lp = F.log_softmax(prior(ids_t, legal), dim=-1).gather(
+            prior_lp = F.log_softmax(prior(ids_t, legal, steps=mask_t[:, 1:].sum(1)),
+                                     dim=-1).gather(
                 -1, ids_t[:, 1:, None])[..., 0]
             seq_kl = ((logp.detach() - prior_lp) * torch.from_numpy(tmask)).sum(1).double()
         rewards = rewards - config.kl_coef * seq_kl.numpy()
@@ -131,7 +140,6 @@ def policy_step(model: StackGRU, opt: torch.optim.Optimizer, batch: dict[str, An
     if config.baseline == "mean":
         rewards = rewards - rewards.mean()
     w = torch.from_numpy(discounted_weights(rewards, tmask, config.gamma)).float()
-    B = len(batch["seqs"])
     if use_is:
         sel = torch.from_numpy(tmask)
         behavior = torch.from_numpy(np.concatenate(batch["behavior_logp"])).float()
@@ -148,9 +156,7 @@ def policy_step(model: StackGRU, opt: torch.optim.Optimizer, batch: dict[str, An
         loss = loss + config.grammar_coef * g_nll
         stats["grammar_nll"] = float(g_nll.detach())
     if anchor:
-        a_ids, a_mask = pad_ids(anchor)
-        a_nll = -model.token_logp(torch.from_numpy(a_ids), torch.from_numpy(a_mask)).sum()
-        a_nll = a_nll / config.anchor_batch
+        a_nll = -all_logp[B:].sum() / config.anchor_batch
         loss = loss + config.anchor_coef * a_nll
         stats["anchor_nll"] = float(a_nll.detach())
     opt.zero_grad()
@@ -164,8 +170,11 @@ def sr_data(model: StackGRU, seqs: list[np.ndarray], rewards: np.ndarray,
             config: ReleaseConfig) -> tuple[np.ndarray, np.ndarray, dict[str, Any]] | None:
     """The fit's data: states X of the valid molecules' prefixes and Y = log pi_theta(k | s),
     k = 0..44, under the current network; None when no molecule is valid. Under the grammar
-    mask Y is the unmasked network's (the masked one is -1e9 on the forbidden tokens, which a
-    formula cannot fit); the formula policy applies the mask itself when it samples."""
+    mask (`ReleaseConfig.sr_masked_targets`, the default there) Y is the masked policy's
+    log-probability and NaN where the mask forbids the token: each token's formula is fitted
+    on the states where it is legal (`distill.column`), and the formula policy applies the
+    mask itself when it samples. With ``sr_masked_targets`` off Y is the unmasked network's
+    (what a formula fitted before this option saw)."""
     from sreinforce.chem.state import prefix_states
 
     keep = [s for s, r in zip(seqs, rewards, strict=True) if r != 0]
@@ -173,13 +182,32 @@ def sr_data(model: StackGRU, seqs: list[np.ndarray], rewards: np.ndarray,
         return None
     X = np.concatenate([prefix_states(finished_smiles(s), config.state) for s in keep])
     ids, mask = pad_ids(keep)
+    masked = config.grammar_mask and config.sr_masked_targets
     with torch.no_grad():
         ids_t = torch.from_numpy(ids)
-        unmasked = torch.ones(ids.shape[0], ids.shape[1] - 1, N_TOKENS, dtype=torch.bool)
-        logits = F.log_softmax(model(ids_t, unmasked), dim=-1).double().numpy()
+        legal = (legal_mask(ids_t) if masked else
+                 torch.ones(ids.shape[0], ids.shape[1] - 1, N_TOKENS, dtype=torch.bool))
+        steps = torch.from_numpy(mask[:, 1:].sum(1))
+        logits = F.log_softmax(model(ids_t, legal, steps), dim=-1).double().numpy()
+    if masked:
+        logits[~legal.numpy()] = np.nan
     Y = logits[mask[:, 1:]]
     changed = float(np.mean(np.any(X[1:] != X[:-1], axis=1))) if len(X) > 1 else 0.0
     return X, Y, {"rows": len(X), "state_changed_share": changed}
+
+
+def target_bounds(Y: np.ndarray) -> np.ndarray:
+    """(2, 45): each token's least and greatest target over the rows where it is defined
+    (`ReleaseConfig.sr_bounds`); a token defined on no row gets [-LOGIT_CLIP, -LOGIT_CLIP]
+    (the mask forbids it wherever the fit looked)."""
+    from sreinforce.chem.symbolic_policy import LOGIT_CLIP
+
+    ok = np.isfinite(Y)
+    low = np.where(ok, Y, np.inf).min(axis=0)
+    high = np.where(ok, Y, -np.inf).max(axis=0)
+    none = ~ok.any(axis=0)
+    low[none] = high[none] = -LOGIT_CLIP
+    return np.stack([low, high])
 
 
 def distiller(config: ReleaseConfig) -> tuple[Distiller, deque]:
@@ -196,8 +224,10 @@ def distiller(config: ReleaseConfig) -> tuple[Distiller, deque]:
                                    grammar=config.grammar_mask)
 
     def fidelity(fit: Fit) -> dict[str, Any]:
-        lp = fit.policy.log_probs(fit.X)
-        kl = float(np.mean(np.sum(np.exp(fit.Y) * (fit.Y - lp), axis=1)))
+        defined = np.isfinite(fit.Y)  # all but the forbidden tokens under masked targets
+        lp = fit.policy.log_probs(fit.X, None if defined.all() else defined)
+        Y = np.where(defined, fit.Y, 0.0)
+        kl = float(np.mean(np.sum(np.where(defined, np.exp(Y) * (Y - lp), 0.0), axis=1)))
         b = fit.policy.bounds
         return {"r2_median": float(np.median(fit.r2_train)), "kl_nn_to_sym": kl,
                 "bounds": None if b is None else b.tolist()}
@@ -289,8 +319,7 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
                     data = sr_data(model, seqs, rews[:len(seqs)], config)
                     if data is not None:
                         X, Y, info = data
-                        fit_bounds.append(np.stack([Y.min(axis=0), Y.max(axis=0)])
-                                           if config.sr_bounds else None)
+                        fit_bounds.append(target_bounds(Y) if config.sr_bounds else None)
                         dist.fit(it, X, Y, info)
             row = {"iteration": it, "policy_reward": float(np.mean(policy_rewards)),
                    "capped": capped, "is_steps": int(bool(is_stats)), **is_stats,

@@ -19,6 +19,9 @@ A learner's loop, in the order S-REINFORCE uses::
     distiller.finish(T)
 
 ``fit(t, X, Y)`` takes explicit data instead (S-ReLeaSE fits the states of its last batch).
+A NaN in Y marks a target undefined on that row: output k is fitted on the rows where its
+target is finite (`fitter.column`; S-ReLeaSE under the grammar mask, whose forbidden tokens
+have no log-probability).
 A fit made at t is installed at t + every, so the background worker and ``sync=True`` give
 identical results: the loop waits for exactly the fit it needs.
 """
@@ -34,14 +37,17 @@ from typing import Any
 
 import numpy as np
 
-from sreinforce.distill.fitter import Fitter, sr_seed
+from sreinforce.distill.fitter import Fitter, column, sr_seed
 from sreinforce.distill.schedule import Schedule
 from sreinforce.runio import CsvLog
 from sreinforce.symbolic.expression import Expression
 
 
 def r2_score(y: np.ndarray, pred: np.ndarray) -> float:
-    """Coefficient of determination; non-finite predictions count as failures (-inf)."""
+    """Coefficient of determination on the rows where ``y`` is finite (`fitter.column`);
+    non-finite predictions there count as failures (-inf)."""
+    ok = np.isfinite(y)
+    y, pred = y[ok], pred[ok]
     if not np.isfinite(pred).all():
         return float("-inf")
     ss_res = float(np.sum((y - pred) ** 2))
@@ -163,10 +169,10 @@ class Distiller:
         if Y is None:
             Y = self.targets(X)
         warm = self.warm_start
-        requests = [{"X": X, "y": Y[:, k], "seed": sr_seed(self.seed, t, k),
+        requests = [{"X": Xk, "y": yk, "seed": sr_seed(self.seed, t, k),
                      "params": self.params(warm and self._warm[k] is not None),
                      "warm": self._warm[k] if warm else None}
-                    for k in range(len(self.outputs))]
+                    for k, (Xk, yk) in ((k, column(X, Y, k)) for k in range(len(self.outputs)))]
         start = time.perf_counter()
         self._fitter.submit(t, requests)
         self.wait_seconds += time.perf_counter() - start

@@ -23,6 +23,23 @@ def sr_seed(seed: int, t: int, output: int) -> int:
     return int(np.random.SeedSequence([seed, t, output, 7]).generate_state(1)[0] >> 1)
 
 
+def column(X: np.ndarray, Y: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The data of output k: the rows where Y[:, k] is finite (NaN marks a target that is
+    undefined on that row, e.g. a token the grammar mask forbids there). With fewer than 2
+    such rows the output is fitted on every row, its target the mean of its finite values
+    (or, with none, the least finite value of Y): a constant that never matters where the
+    output is undefined."""
+    y = Y[:, k]
+    ok = np.isfinite(y)
+    if ok.all():
+        return X, y
+    if ok.sum() >= 2:
+        return X[ok], y[ok]
+    finite = Y[np.isfinite(Y)]
+    fill = float(y[ok].mean()) if ok.any() else float(finite.min()) if finite.size else 0.0
+    return X, np.full(len(y), fill)
+
+
 def fit_one(request: dict[str, Any]) -> dict[str, Any]:
     """Worker entry point: one symbolic regression, returned as plain JSON-able data."""
     from sreinforce.symbolic import SymbolicRegressor
