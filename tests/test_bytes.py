@@ -80,12 +80,8 @@ EXPECTED = {
         "policy.json": "0b77fee29b883690",
         "sr_fits.csv": "9c2d42554015f0a6",
     },
-    "chem-s-release": {
-        "iterations.csv": "426f4b2e1da88b51",
-        "formulas.json": "3d5c6279a99a46ac",
-        "samples_after.csv": "d65ac55e9e16ef00",
-    },
 }
+# chem-s-release is not recorded for this machine since 2026-12-20 (see EXPECTED_AVX2)
 
 
 EXPECTED_AVX2 = {
@@ -121,11 +117,17 @@ EXPECTED_AVX2 = {
         "sr_fits.csv": "3c9b873c819108bb"
     },
     "chem-s-release": {
-        "iterations.csv": "bef42521baf78b74",
-        "formulas.json": "83cc2cc968f14aaf",
+        "iterations.csv": "9182f6b19e410892",
+        "formulas.json": "47fb8af3d541fca3",
         "samples_after.csv": "aab020ced3d33303"
     }
 }
+"""chem-s-release re-recorded on 2026-12-20 (AMD EPYC, AVX2) on purpose: teacher forcing now
+runs only the rows still unpadded at each step (`StackGRU.forward` with ``steps``, 2.5x less
+work), and torch's vectorised kernels round a batch's tail elements differently, so logits
+differ from the full-batch pass in their last bits (<1e-5); sampling is bitwise unchanged
+(tests/test_chem_packed.py), and so are this run's sampled molecules (samples_after.csv).
+The first machine's chem digests cannot be re-recorded here."""
 EXPECTED["checkpoint-resumed"] = {k: EXPECTED["s-reinforce-inline"][k]
                                   for k in ("metrics.csv", "policy.json", "model.pt")}
 EXPECTED_AVX2["checkpoint-resumed"] = {"metrics.csv": "9f9aac338bbc2f50",
@@ -139,7 +141,7 @@ MACHINES = {"sessions 1-5 (to 2026-12-15)": EXPECTED, "AMD EPYC, AVX2 (2026-12-1
 
 def _known(name: str, found: dict[str, str]) -> bool:
     """The digests equal those of one recorded machine (keys of ``found`` only)."""
-    return any(found == {k: m[name][k] for k in found} for m in MACHINES.values())
+    return any(found == {k: m[name][k] for k in found} for m in MACHINES.values() if name in m)
 
 
 def _digest(data: bytes) -> str:

@@ -201,3 +201,31 @@ def test_masked_run_end_to_end_with_shipped_weights(tmp_path, algo):
             else:
                 plain_broken = broken([finished(s) for s in seqs])
         assert masked_broken <= 2 and plain_broken > masked_broken
+
+
+def test_masked_targets_are_the_masked_policy_on_legal_tokens_only():
+    """S-ReLeaSE under the mask fits log pi_masked(k | s), NaN where k is forbidden (each
+    token's formula then sees only the states where it is legal); --sr-unmasked-targets
+    fits the unmasked network everywhere; the bounds skip the undefined rows."""
+    from sreinforce.chem.train import sr_data, target_bounds
+
+    torch.manual_seed(0)
+    model = StackGRU(TINY)
+    model.grammar = True
+    seqs = [np.array(encode("C1CC1")), np.array(encode("CO"))]
+    config = ReleaseConfig(algo="s-release", grammar_mask=True)
+    X, Y, info = sr_data(model, seqs, np.ones(2), config)
+    assert Y.shape == (len(X), 45) == (info["rows"], 45) == (6 + 3, 45)
+    want = np.concatenate([legal_next(s)[0] for s in seqs])
+    assert np.array_equal(np.isfinite(Y), want)
+    assert np.allclose(np.log(np.nansum(np.exp(Y), axis=1)), 0.0, atol=1e-6)
+    b = target_bounds(Y)
+    assert np.allclose(b[0][want.any(0)], np.nanmin(Y, 0)[want.any(0)])
+    assert (b[:, ~want.any(0)] == -30).all()
+    import dataclasses
+
+    _, Y_plain, _ = sr_data(model, seqs, np.ones(2), dataclasses.replace(
+        config, sr_masked_targets=False))
+    assert np.isfinite(Y_plain).all()
+    assert np.allclose(np.log(np.exp(Y_plain).sum(1)), 0.0, atol=1e-6)
+    assert (Y[want] >= Y_plain[want] - 1e-9).all()  # renormalised over fewer tokens

@@ -226,3 +226,35 @@ def test_online_tuning_raises_the_return_and_keeps_only_what_validates():
             assert report["return_after"] > report["return_before"] + 50
             assert report["kept"] and report["validation_after"] > report["validation_before"]
             assert str(out[name]) != text and out["sigma(a0)"] is exprs["sigma(a0)"]
+
+
+def test_nan_targets_fit_each_output_on_its_own_rows():
+    """A NaN target is undefined on its row (a token the grammar mask forbids there): output k
+    is fitted on the rows where its target is finite, and its R2 is measured on them."""
+    from sreinforce.distill import column
+
+    X = np.arange(12.0).reshape(6, 2)
+    Y = np.stack([np.arange(6.0), [np.nan, 1, np.nan, 3, 4, np.nan],
+                  [np.nan, 7, np.nan, np.nan, np.nan, np.nan], np.full(6, np.nan)], axis=1)
+    Xk, yk = column(X, Y, 0)
+    assert Xk is X and np.array_equal(yk, Y[:, 0])
+    Xk, yk = column(X, Y, 1)
+    assert np.array_equal(Xk, X[[1, 3, 4]]) and np.array_equal(yk, [1, 3, 4])
+    Xk, yk = column(X, Y, 2)  # one finite row: a constant, its value, on every row
+    assert Xk is X and np.array_equal(yk, np.full(6, 7.0))
+    Xk, yk = column(X, Y, 3)  # none: the least finite target of Y
+    assert np.array_equal(yk, np.zeros(6))
+
+    d = Distiller(Schedule(fit_start=1, every=1), ["a", "b"], lambda warm: PARAMS, seed=0,
+                  policy_factory=lambda exprs: list(exprs.values()), sync=True,
+                  keep_history=True)
+    X = states(1)
+    Y = teacher(X)
+    Y[::2, 1] = np.nan  # b is undefined on every other row
+    d.fit(1, X, Y)
+    d.finish()
+    fit_r2 = [r2_score(teacher(X)[1::2, k], np.broadcast_to(
+        np.asarray(e.evaluate(X[1::2]), dtype=float), (len(X[1::2]),))) for k, e in
+        enumerate(d.expressions.values())]
+    assert min(fit_r2) > 0.99
+    assert r2_score(np.array([1.0, np.nan, 3.0]), np.array([1.0, -50.0, 3.0])) == 1.0

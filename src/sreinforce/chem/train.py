@@ -121,7 +121,7 @@ def policy_step(model: StackGRU, opt: torch.optim.Optimizer, batch: dict[str, An
     all_legal = legal_mask(all_ids_t) if model.grammar else None
     all_logp, all_full = model.token_logp(all_ids_t, torch.from_numpy(all_mask), full=True,
                                           legal=all_legal)
-    ids, mask = all_ids[:B], all_mask[:B]
+    mask = all_mask[:B]
     ids_t, mask_t = all_ids_t[:B], torch.from_numpy(mask)
     legal = None if all_legal is None else all_legal[:B]
     logp, full_logp = all_logp[:B], all_full[:B]

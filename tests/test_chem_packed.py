@@ -1,0 +1,76 @@
+"""Packed teacher forcing and sampling (`StackGRU.forward` with ``steps``, `StackGRU.sample`):
+only the rows still running go through the GRU, and nothing a caller reads changes."""
+
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F
+
+from sreinforce.chem.generator import GeneratorConfig, StackGRU
+from sreinforce.chem.grammar import GrammarTracker, allowed_next
+from sreinforce.chem.vocab import END_ID, START_ID, TOKENS, encode, pad_ids
+
+SMALL = GeneratorConfig(hidden=32, stack_width=4, stack_depth=8, embedding=8, max_length=30)
+
+
+def _reference_sample(model, n, gen, grammar):
+    """The loop before packing: every row advances every step, finished rows draw too."""
+    state = model.initial_state(n)
+    token = torch.full((n,), START_ID, dtype=torch.long)
+    ids, alive = [token], torch.ones(n, dtype=torch.bool)
+    trackers = [GrammarTracker() for _ in range(n)]
+    for _ in range(model.config.max_length + 1):
+        logits, state = model.step(token, state)
+        if grammar:
+            ok = np.ones((n, len(TOKENS)), dtype=bool)
+            for i in torch.nonzero(alive)[:, 0].tolist():
+                ok[i] = allowed_next(trackers[i])
+            logits = logits.masked_fill(~torch.from_numpy(ok), float("-inf"))
+        token = torch.multinomial(F.softmax(logits, -1), 1, generator=gen)[:, 0]
+        token = torch.where(alive, token, torch.full_like(token, END_ID))
+        for i in torch.nonzero(alive & (token != END_ID))[:, 0].tolist():
+            trackers[i].push(TOKENS[int(token[i])])
+        ids.append(token)
+        alive = alive & (token != END_ID)
+        if not alive.any():
+            break
+    return torch.stack(ids, 1).numpy()
+
+
+@pytest.mark.parametrize("grammar", [False, True])
+def test_packed_sampling_draws_what_the_full_loop_draws(grammar):
+    torch.manual_seed(1)
+    model = StackGRU(SMALL)
+    model.grammar = grammar
+    got, mask = model.sample(64, generator=torch.Generator().manual_seed(5))
+    model.grammar = False
+    want = _reference_sample(model, 64, torch.Generator().manual_seed(5), grammar)
+    assert np.array_equal(got, want)
+    lengths = mask.sum(1)
+    assert lengths.min() < lengths.max()  # rows finish at different steps: packing was used
+    assert (got[np.arange(64), lengths - 1][lengths <= SMALL.max_length] == END_ID).all()
+
+
+def test_packed_teacher_forcing_matches_the_full_pass_and_zeroes_padding():
+    torch.manual_seed(2)
+    model = StackGRU(SMALL)
+    seqs = [np.array(encode(s)) for s in ("CCO", "c1ccccc1C(=O)N", "C", "CC(C)(C)Br")]
+    ids, mask = (torch.from_numpy(a) for a in pad_ids(seqs))
+    steps = mask[:, 1:].sum(1)
+    full = model(ids)  # every row, every position
+    packed = model(ids, steps=steps)
+    real = mask[:, 1:].bool()
+    assert torch.allclose(packed[real], full[real], atol=1e-5)
+    assert (packed[~real] == 0).all()
+    # the gradient of the masked log-likelihood is the full pass's
+    grads = []
+    for kw in ({}, {"steps": steps}):
+        model.zero_grad()
+        lp = F.log_softmax(model(ids, **kw), -1).gather(-1, ids[:, 1:, None])[..., 0]
+        (lp * mask[:, 1:]).sum().backward()
+        grads.append([p.grad.clone() for p in model.parameters()])
+    for a, b in zip(*grads, strict=True):
+        assert torch.allclose(a, b, atol=1e-5)
+    # token_logp packs by itself: its log-likelihood is the full pass's
+    want = (F.log_softmax(full, -1).gather(-1, ids[:, 1:, None])[..., 0] * mask[:, 1:]).sum()
+    assert float(model.token_logp(ids, mask).sum()) == pytest.approx(float(want), abs=1e-4)
