@@ -8,7 +8,7 @@ from sreinforce.chem.config import ReleaseConfig
 from sreinforce.chem.generator import GeneratorConfig, StackGRU
 from sreinforce.chem.grammar import GrammarTracker, allowed_next, legal_next
 from sreinforce.chem.train import grammar_nll, policy_step
-from sreinforce.chem.vocab import END_ID, INDEX, encode, pad_ids
+from sreinforce.chem.vocab import END_ID, INDEX, TOKENS, encode, pad_ids
 from sreinforce.chem.vocab import finished_smiles as finished
 
 TINY = GeneratorConfig(hidden=16, stack_width=4, stack_depth=8, embedding=8, max_length=8)
@@ -187,20 +187,25 @@ def test_masked_run_end_to_end_with_shipped_weights(tmp_path, algo):
         saved = read_json(tmp_path / "run" / "formulas.json")
         assert saved["grammar_mask"] is True and summary["formula_only"]["n"] == 40
         exprs = [Expression.from_json(e) for e in saved["final"]]
-        rng = np.random.default_rng(0)
-        for grammar in (True, False):
-            sym = SymbolicTokenPolicy(exprs, saved["state"], np.array(saved["final_bounds"]),
-                                      grammar=grammar)
-            seqs, logps = sym.sample(60, 100, rng)
-            if grammar:  # every drawn token legal, and its log-probability the masked one
-                for seq, lp in zip(seqs, logps, strict=True):
-                    ok, n = legal_next(seq)
-                    assert n == len(seq) - 1 and all(ok[t, seq[t + 1]] for t in range(n))
-                    assert np.all(lp <= 0) and np.all(np.isfinite(lp))
-                masked_broken = broken([finished(s) for s in seqs])
-            else:
-                plain_broken = broken([finished(s) for s in seqs])
-        assert masked_broken <= 2 and plain_broken > masked_broken
+        from sreinforce.chem.state import prefix_states
+
+        sym = SymbolicTokenPolicy(exprs, saved["state"], np.array(saved["final_bounds"]),
+                                  grammar=True)
+        seqs, logps = sym.sample(60, 100, np.random.default_rng(0))
+        gain = []
+        for seq, lp in zip(seqs, logps, strict=True):  # every drawn token legal
+            ok, n = legal_next(seq)
+            assert n == len(seq) - 1 and all(ok[t, seq[t + 1]] for t in range(n))
+            assert np.all(lp <= 0) and np.all(np.isfinite(lp))
+            # its log-probability is the masked one: pi_sym renormalised over the legal tokens
+            text = "".join(TOKENS[k] for k in seq[1:] if k != END_ID)
+            states = prefix_states(text, saved["state"])[:len(lp)]
+            plain = sym.log_probs(states)[np.arange(len(lp)), seq[1:len(lp) + 1]]
+            legal = sym.log_probs(states, ok[:len(lp)])[np.arange(len(lp)), seq[1:len(lp) + 1]]
+            assert np.allclose(lp, legal)
+            gain.append(lp - plain)
+        assert broken([finished(s) for s in seqs]) <= 2
+        assert np.concatenate(gain).min() >= -1e-9 and np.concatenate(gain).max() > 1e-3
 
 
 def test_masked_targets_are_the_masked_policy_on_legal_tokens_only():

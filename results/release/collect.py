@@ -1,7 +1,12 @@
-"""results/release/summary.json (issue 16's schema) and the tables of report.md from the runs in
-results/release/seeds/, plus the corpus reference row.
+"""summary.json (issue 16's schema), tables.md and the in-range curves of a 12-run grid, plus
+the corpus reference row.
 
-    PYTHONPATH=src python results/release/collect.py
+    PYTHONPATH=src python results/release/collect.py [SEEDS [OUT]]
+
+SEEDS (default results/release/masked, the masked recipe's grid) holds the runs, named
+KIND-ALGO-SEED with KIND recipe, defaults or a probe name, and wall.txt; OUT (default
+results/release) gets summary.json, tables.md and in_range_{recipe,defaults}.png. The grid of
+the unmasked recipe: ``collect.py results/release/seeds results/release/seeds``.
 """
 
 import json
@@ -17,7 +22,8 @@ from sreinforce.chem.vocab import load_corpus
 from sreinforce.runio import read_csv, read_json
 
 R = Path("results/release")
-SEEDS = R / "seeds"
+SEEDS = Path(sys.argv[1]) if len(sys.argv) > 1 else R / "masked"
+OUT = Path(sys.argv[2]) if len(sys.argv) > 2 else R
 KEYS = ("validity", "unique_1k", "unique_10k", "novelty", "intdiv", "scaffold_share", "fcd",
         "in_range_rdkit", "in_range_predictor", "sa_mean", "qed_mean", "heavy_atoms_mean")
 PCT = {"validity", "unique_1k", "unique_10k", "novelty", "in_range_rdkit", "in_range_predictor"}
@@ -107,6 +113,11 @@ def tables(data: dict) -> list[str]:
                                   and "final_formula_only" in r], "validity")
                         if a == "s-release" else "-" for f, a in present]
     lines.append("| final formulas alone (--final-fits 3): validity | " + " | ".join(row) + " |")
+    row = ["-", "-"] + [mean_std([r["final_formula_only"]["in_range_rdkit"] for r in rs
+                                  if r["flags"] == f and r["algo"] == a
+                                  and "final_formula_only" in r], "in_range_rdkit")
+                        if a == "s-release" else "-" for f, a in present]
+    lines.append("| final formulas alone: in range | " + " | ".join(row) + " |")
     lines += ["", "Paired per seed, S-ReLeaSE minus ReLeaSE (after fine-tuning):", "",
               "| flags | seed | in range (RDKit) | validity | unique@10k | IntDiv | FCD |",
               "|---|---|---|---|---|---|---|"]
@@ -146,7 +157,7 @@ def main() -> None:
     found = runs()
     rs = [r for r in found if r["flags"] in ("recipe", "defaults")]
     if not rs:
-        sys.exit("no finished runs under results/release/seeds")
+        sys.exit(f"no finished runs under {SEEDS}")
     pretrained = next(r["before"] for r in sorted(rs, key=lambda r: (r["seed"], r["algo"])))
     cached = R / "corpus_reference.json"  # the corpus row does not depend on the runs
     if not cached.exists():
@@ -154,14 +165,14 @@ def main() -> None:
     corpus = json.loads(cached.read_text())
     data = {"runs": rs, "references": {"pretrained": pretrained, "corpus": corpus},
             "probes": [r for r in found if r["flags"] not in ("recipe", "defaults")]}
-    (R / "summary.json").write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    (OUT / "summary.json").write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
     for f in ("recipe", "defaults"):
         curves = {f"{r['algo']} seed {r['seed']}": read_csv(Path(r["dir"]) / "iterations.csv")
                   for r in rs if r["flags"] == f}
         if curves:
-            plot_in_range(R / f"in_range_{f}.png", curves)
-    (R / "tables.md").write_text("\n".join(tables(data)) + "\n")
-    print((R / "tables.md").read_text())
+            plot_in_range(OUT / f"in_range_{f}.png", curves)
+    (OUT / "tables.md").write_text("\n".join(tables(data)) + "\n")
+    print((OUT / "tables.md").read_text())
 
 
 if __name__ == "__main__":

@@ -28,6 +28,7 @@ for d in dirs:
     raw["sr_functions"] = tuple(raw["sr_functions"])
     config = ReleaseConfig(**{**raw, "final_fits": k}).validate()
     model, _ = weights.generator(d / "generator_finetuned.pt")
+    model.grammar = config.grammar_mask  # a setting of the run, not saved with the weights
     predictor, _ = weights.predictor(config.predictor)
     policy, smiles, record = final_fits(model, config, print)
     m, rows = describe(smiles, predictor.predict, canon, config.logp_low, config.logp_high)

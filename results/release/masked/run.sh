@@ -1,0 +1,22 @@
+#!/bin/bash
+# Issue 16 with the masked recipe: 3 seeds x {release, s-release} x {ReLeaSE's defaults, the
+# masked recipe}, shipped weights, two runs at a time on 2 cores (one torch thread each), from
+# the repository root with the package installed (make install). Monitoring with 200 molecules
+# per iteration (its own random stream), 10,000 molecules per before/after evaluation,
+# S-ReLeaSE with --final-fits 3. Longest runs first, so the two slots end together.
+O=${O:-results/release/masked}
+T="--baseline mean --max-tries 1 --gamma 1 --kl-coef 0.6 --repeat-limit 2 --lr 2e-3 --anneal-lr --grammar-mask --anchor-coef 0.5 --n-policy-replay 80"
+SR=${SR:-sreinforce}
+one() {  # kind algo seed
+  kind=$1; algo=$2; seed=$3; name=$kind-$algo-$seed
+  if [ $kind = recipe ]; then F=$T; else F=; fi
+  if [ $algo = s-release ]; then F="$F --final-fits 3"; fi
+  start=$(date +%s)
+  $SR chem train --algo $algo --seed $seed --n-to-generate 200 $F --out $O/$name > $O/$name.log 2>&1
+  echo "$name $(( $(date +%s) - start ))" >> $O/wall.txt
+}
+export -f one; export T O SR
+start=$(date +%s)
+echo "$(date) start" > $O/started.txt
+for k in recipe defaults; do for a in s-release release; do for s in 0 1 2; do echo $k $a $s; done; done; done | xargs -P 2 -L 1 bash -c 'one "$0" "$1" "$2"'
+echo "$(date) end: $(( $(date +%s) - start )) s for the 12 runs, 2 at a time" >> $O/started.txt
