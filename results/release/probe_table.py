@@ -3,6 +3,7 @@
     python results/release/probe_table.py anchor     # "A forward-KL anchor"
     python results/release/probe_table.py grammar    # "Training with the grammar mask"
     python results/release/probe_table.py mask       # "The masked policy"
+    python results/release/probe_table.py packed     # "Packed passes and masked targets"
 
 Each row is a run directory's summary.json (10,000 molecules after fine-tuning); the in-range
 share is of the valid molecules (chem/evaluate.py).
@@ -45,6 +46,13 @@ TABLES = {
              ("grammar/rel0-gm-a1-b40-ro0", "recipe + mask + anchor 1, replay 40, `--reward-out 0`"),
              ("grammar/rel0-gm-a05-b40", "recipe + mask + anchor 0.5, replay 40"),
              ("grammar/rel0-gm-a05-b80", "recipe + mask + anchor 0.5, replay 80")],
+    "packed": [("grammar/rel0-gm-a05-b80", "ReLeaSE, the masked recipe, before packing"),
+               ("grammar/rel0-gm-a05-b80-packed", "ReLeaSE, the masked recipe, packed passes"),
+               ("grammar/rel0-gm-a05-b120-p10",
+                "ReLeaSE, packed, `--n-policy-replay 120 --n-policy 10`"),
+               ("grammar/srel0-gm-a05-b80", "S-ReLeaSE, before packing, unmasked targets"),
+               ("grammar/srel0-gm-a05-b80-masked-targets",
+                "S-ReLeaSE, packed, masked targets")],
 }
 
 if __name__ == "__main__":
