@@ -3,16 +3,14 @@
 # masked recipe}, shipped weights, two runs at a time on 2 cores (one torch thread each), from
 # the repository root with the package installed (make install). Monitoring with 200 molecules
 # per iteration (its own random stream), 10,000 molecules per before/after evaluation,
-# S-ReLeaSE with the recipe also --final-fits 3 (the defaults' S-ReLeaSE rows keep their online
-# formulas only: the final fits cost 2-7 minutes a run). Longest runs first, so the two slots
-# end together.
+# S-ReLeaSE with --final-fits 3. Longest runs first, so the two slots end together.
 O=${O:-results/release/masked}
 T="--baseline mean --max-tries 1 --gamma 1 --kl-coef 0.6 --repeat-limit 2 --lr 2e-3 --anneal-lr --grammar-mask --anchor-coef 0.5 --n-policy-replay 80"
 SR=${SR:-sreinforce}
 one() {  # kind algo seed
   kind=$1; algo=$2; seed=$3; name=$kind-$algo-$seed
   if [ $kind = recipe ]; then F=$T; else F=; fi
-  if [ $kind = recipe ] && [ $algo = s-release ]; then F="$F --final-fits 3"; fi
+  if [ $algo = s-release ]; then F="$F --final-fits 3"; fi
   start=$(date +%s)
   $SR chem train --algo $algo --seed $seed --n-to-generate 200 $F --out $O/$name > $O/$name.log 2>&1
   echo "$name $(( $(date +%s) - start ))" >> $O/wall.txt
