@@ -25,35 +25,12 @@ import torch
 import torch.nn.functional as F
 
 from sreinforce.chem import weights
-from sreinforce.chem.grammar import GrammarTracker, allowed_next
-from sreinforce.chem.vocab import END_ID, START_ID, TOKENS, pad_ids
+from sreinforce.chem.vocab import END_ID, pad_ids
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from chem_reference import full_loop_sample
 from record import write
-
-
-@torch.no_grad()
-def full_loop_sample(model, n, gen):
-    """The sampler before packing: every row advances every step, finished rows draw too."""
-    state = model.initial_state(n)
-    token = torch.full((n,), START_ID, dtype=torch.long)
-    ids, alive = [token], torch.ones(n, dtype=torch.bool)
-    trackers = [GrammarTracker() for _ in range(n)]
-    for _ in range(model.config.max_length + 1):
-        logits, state = model.step(token, state)
-        ok = np.ones((n, len(TOKENS)), dtype=bool)
-        for i in torch.nonzero(alive)[:, 0].tolist():
-            ok[i] = allowed_next(trackers[i])
-        logits = logits.masked_fill(~torch.from_numpy(ok), float("-inf"))
-        token = torch.multinomial(F.softmax(logits, -1), 1, generator=gen)[:, 0]
-        token = torch.where(alive, token, torch.full_like(token, END_ID))
-        for i in torch.nonzero(alive & (token != END_ID))[:, 0].tolist():
-            trackers[i].push(TOKENS[int(token[i])])
-        ids.append(token)
-        alive = alive & (token != END_ID)
-        if not alive.any():
-            break
-    return torch.stack(ids, 1).numpy()
 
 
 def teacher_forcing(model, ids, mask, packed):
@@ -83,7 +60,7 @@ def main() -> None:
         runs["sample packed"].append(time.perf_counter() - start)
         model.grammar = False  # the reference loop masks by itself
         start = time.perf_counter()
-        want = full_loop_sample(model, args.batch, torch.Generator().manual_seed(r))
+        want = full_loop_sample(model, args.batch, torch.Generator().manual_seed(r), True)
         runs["sample full"].append(time.perf_counter() - start)
         same_tokens &= bool(np.array_equal(got, want))
         cut.append(int((~np.any(got == END_ID, axis=1)).sum()))

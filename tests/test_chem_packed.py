@@ -5,36 +5,12 @@ import numpy as np
 import pytest
 import torch
 import torch.nn.functional as F
+from chem_reference import full_loop_sample
 
 from sreinforce.chem.generator import GeneratorConfig, StackGRU
-from sreinforce.chem.grammar import GrammarTracker, allowed_next
-from sreinforce.chem.vocab import END_ID, START_ID, TOKENS, encode, pad_ids
+from sreinforce.chem.vocab import END_ID, encode, pad_ids
 
 SMALL = GeneratorConfig(hidden=32, stack_width=4, stack_depth=8, embedding=8, max_length=30)
-
-
-def _reference_sample(model, n, gen, grammar):
-    """The loop before packing: every row advances every step, finished rows draw too."""
-    state = model.initial_state(n)
-    token = torch.full((n,), START_ID, dtype=torch.long)
-    ids, alive = [token], torch.ones(n, dtype=torch.bool)
-    trackers = [GrammarTracker() for _ in range(n)]
-    for _ in range(model.config.max_length + 1):
-        logits, state = model.step(token, state)
-        if grammar:
-            ok = np.ones((n, len(TOKENS)), dtype=bool)
-            for i in torch.nonzero(alive)[:, 0].tolist():
-                ok[i] = allowed_next(trackers[i])
-            logits = logits.masked_fill(~torch.from_numpy(ok), float("-inf"))
-        token = torch.multinomial(F.softmax(logits, -1), 1, generator=gen)[:, 0]
-        token = torch.where(alive, token, torch.full_like(token, END_ID))
-        for i in torch.nonzero(alive & (token != END_ID))[:, 0].tolist():
-            trackers[i].push(TOKENS[int(token[i])])
-        ids.append(token)
-        alive = alive & (token != END_ID)
-        if not alive.any():
-            break
-    return torch.stack(ids, 1).numpy()
 
 
 @pytest.mark.parametrize("grammar", [False, True])
@@ -44,7 +20,7 @@ def test_packed_sampling_draws_what_the_full_loop_draws(grammar):
     model.grammar = grammar
     got, mask = model.sample(64, generator=torch.Generator().manual_seed(5))
     model.grammar = False
-    want = _reference_sample(model, 64, torch.Generator().manual_seed(5), grammar)
+    want = full_loop_sample(model, 64, torch.Generator().manual_seed(5), grammar)
     assert np.array_equal(got, want)
     lengths = mask.sum(1)
     assert lengths.min() < lengths.max()  # rows finish at different steps: packing was used
