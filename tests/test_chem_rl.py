@@ -291,14 +291,39 @@ def test_final_fits_keep_the_candidate_whose_molecules_are_most_often_valid():
 
     model, _ = weights.generator(None)
     config = ReleaseConfig(algo="s-release", sr_population=20, final_fits=3,
-                           final_fit_generations=2, formula_n=20, sr_molecules=2)
+                           final_fit_generations=2, formula_n=20, final_fit_molecules=2)
     policy, smiles, record = final_fits(model, config)
     v = record["candidates_validity"]
     assert len(v) == 3 and record["kept"] == int(np.argmax(v)) and all(0 <= x <= 1 for x in v)
     assert len(policy.formulas) == 45 and len(smiles) == 20
     assert record["molecules"] == 2 and record["rows"] > 2
+    assert record["candidates_rows"] == [record["rows"]] * 3  # no DAgger round
     again = final_fits(model, config)[2]  # same seed, same candidates
     assert again["candidates_validity"] == v
+
+
+def test_final_dagger_adds_the_formulas_own_states_labelled_by_the_network():
+    from sreinforce.chem import weights
+    from sreinforce.chem.final import final_fits
+    from sreinforce.chem.train import label_states
+    from sreinforce.chem.vocab import END_ID, encode
+
+    model, _ = weights.generator(None)
+    model.grammar = True
+    config = ReleaseConfig(algo="s-release", sr_population=20, final_fits=2, grammar_mask=True,
+                           final_fit_generations=2, formula_n=10, final_fit_molecules=2,
+                           final_dagger=2, final_dagger_molecules=3)
+    _, _, record = final_fits(model, config)
+    # each round adds the states of 3 formula molecules (at least 2 states each: '<' and '>')
+    assert all(rows >= record["rows"] + 2 * 2 * 3 for rows in record["candidates_rows"])
+    assert final_fits(model, config)[2]["candidates_rows"] == record["candidates_rows"]
+    # a sequence cut at the length limit (no '>') gives one state per drawn token
+    cut = np.array(encode("CCCC(C")[:-1])
+    done = np.array(encode("CCO"))
+    X, Y, info = label_states(model, [cut, done], config)
+    assert X.shape[0] == Y.shape[0] == info["rows"] == 6 + 4
+    assert np.all(np.isnan(Y[5, END_ID:END_ID + 1]))  # after 'CCCC(' the end is forbidden
+    assert np.allclose(np.nansum(np.exp(Y), axis=1), 1.0)
 
 
 def test_final_fits_must_be_non_negative():

@@ -5,10 +5,14 @@ teacher. Adds `final_formula_only` and `final_fits` to the run's summary.json an
 final_formulas.json, as a run with the flag does.
 
     PYTHONPATH=src python results/release/final_fits.py K RUN_DIR [RUN_DIR ...]
+        [--set final_fit_molecules=100 --set final_dagger=1 ...] [--probe OUT.json]
+
+With ``--probe`` the run directories are left as they are and each run's record (with its
+formula-only metrics) is appended to OUT.json: a probe of other final-fit settings.
 """
 
+import argparse
 import json
-import sys
 from pathlib import Path
 
 import torch
@@ -21,17 +25,30 @@ from sreinforce.chem.vocab import TOKENS, load_corpus
 from sreinforce.runio import write_json
 
 torch.set_num_threads(1)
-k, dirs = int(sys.argv[1]), [Path(d) for d in sys.argv[2:]]
+ap = argparse.ArgumentParser()
+ap.add_argument("k", type=int)
+ap.add_argument("dirs", nargs="+", type=Path)
+ap.add_argument("--set", action="append", default=[], metavar="KEY=INT")
+ap.add_argument("--probe", type=Path)
+args = ap.parse_args()
+k, dirs = args.k, args.dirs
+overrides = {kv.split("=")[0]: int(kv.split("=")[1]) for kv in args.set}
 canon, _ = corpus_stats(tuple(load_corpus()))
 for d in dirs:
     raw = json.loads((d / "config.json").read_text())["config"]
     raw["sr_functions"] = tuple(raw["sr_functions"])
-    config = ReleaseConfig(**{**raw, "final_fits": k}).validate()
+    config = ReleaseConfig(**{**raw, **overrides, "final_fits": k}).validate()
     model, _ = weights.generator(d / "generator_finetuned.pt")
     model.grammar = config.grammar_mask  # a setting of the run, not saved with the weights
     predictor, _ = weights.predictor(config.predictor)
     policy, smiles, record = final_fits(model, config, print)
     m, rows = describe(smiles, predictor.predict, canon, config.logp_low, config.logp_high)
+    if args.probe:
+        old = json.loads(args.probe.read_text()) if args.probe.exists() else []
+        write_json(args.probe, old + [{"run": str(d), "settings": overrides,
+                                       "final_formula_only": m, **record}])
+        print(json.dumps({"run": str(d), "validity": m["validity"], **record}))
+        continue
     write_json(d / "final_formulas.json", {
         "tokens": list(TOKENS), "state": config.state, **record,
         "final": [e.to_json() for e in policy.formulas],

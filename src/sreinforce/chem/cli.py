@@ -237,6 +237,14 @@ def add_commands(sub) -> None:
                         "(final_formulas.json; default 0 = off)")
     p.add_argument("--final-fit-generations", type=int, default=None,
                    help="GP generations of each final fit (default 200)")
+    p.add_argument("--final-fit-molecules", type=int, default=None,
+                   help="valid molecules of the fine-tuned generator the final fits start "
+                        "from (default 10)")
+    p.add_argument("--final-dagger", type=int, default=None,
+                   help="DAgger rounds of each final fit: label the states the candidate's "
+                        "own molecules visit with the network and refit (default 0)")
+    p.add_argument("--final-dagger-molecules", type=int, default=None,
+                   help="formula-sampled molecules per DAgger round (default 50)")
     p.add_argument("--seed", type=int, default=0, help="seed of every RNG of the run")
     p.set_defaults(func=_guarded(cmd_train))
 

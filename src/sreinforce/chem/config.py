@@ -160,6 +160,14 @@ class ReleaseConfig:
     not in the paper; 0 = off)."""
     final_fit_generations: int = 200
     """GP generations of each final fit (docs/chem.md: 200 lifted validity where 50 did not)."""
+    final_fit_molecules: int = 10
+    """Valid molecules of the fine-tuned generator whose states the final fits start from."""
+    final_dagger: int = 0
+    """DAgger rounds of each final fit: sample ``final_dagger_molecules`` molecules from the
+    candidate formulas alone, label every state they visit with the network's (masked)
+    log-probabilities, add them to the data and refit (`chem.final`; 0 = off)."""
+    final_dagger_molecules: int = 50
+    """Formula-sampled molecules per DAgger round."""
     seed: int = 0
     extra: dict = field(default_factory=dict)
     """Free-form notes stored with the config."""
@@ -180,14 +188,17 @@ class ReleaseConfig:
             raise UserError(f"algo must be release or s-release, got '{self.algo}'")
         if self.predictor not in ("crippen", "experimental"):
             raise UserError(f"predictor must be crippen or experimental, got '{self.predictor}'")
-        for name in ("repeat_limit", "scaffold_bucket", "similarity_bucket", "final_fits"):
+        for name in ("repeat_limit", "scaffold_bucket", "similarity_bucket", "final_fits",
+                     "final_dagger"):
             if getattr(self, name) < 0:
                 raise UserError(f"{name} must be >= 0 (0 = off), got {getattr(self, name)}")
+        if self.final_fits > 100:
+            raise UserError(f"final_fits must be at most 100, got {self.final_fits}")
         for name in ("n_iterations", "n_policy", "n_policy_replay", "n_to_generate", "eval_n",
                      "formula_n", "fcd_n",
                      "max_tries", "sr_every", "sr_start", "sr_molecules", "anchor_batch",
                      "anchor_draw",
-                     "final_fit_generations"):
+                     "final_fit_generations", "final_fit_molecules", "final_dagger_molecules"):
             if getattr(self, name) < 1:
                 raise UserError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.state not in DESIGNS:

@@ -27,7 +27,8 @@ from sreinforce.chem.config import ReleaseConfig
 from sreinforce.chem.generator import StackGRU
 from sreinforce.chem.molecules import is_valid
 from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy
-from sreinforce.chem.train import finished_smiles, nn_sample, sr_data, target_bounds
+from sreinforce.chem.train import (finished_smiles, label_states, nn_sample, sr_data,
+                                   target_bounds)
 from sreinforce.distill import column, fit_one, sr_seed
 from sreinforce.symbolic.expression import Expression
 
@@ -35,6 +36,8 @@ FINAL_VAL_N = 300
 """Molecules each candidate formula set samples for the selection."""
 _SEED_OFFSET = 1000
 """Fit index of candidate c in `sr_seed` (online fits use their iteration, < 1000)."""
+_ROUND_OFFSET = 100
+"""DAgger round r of candidate c is fit index 1000 + c + 100 r (c < 100)."""
 
 
 def _validity(policy: SymbolicTokenPolicy, n: int, max_length: int,
@@ -42,6 +45,18 @@ def _validity(policy: SymbolicTokenPolicy, n: int, max_length: int,
     seqs, _ = policy.sample(n, max_length, rng)
     smiles = [finished_smiles(s) for s in seqs]
     return sum(map(is_valid, smiles)) / len(smiles), smiles
+
+
+def _fit(X: np.ndarray, Y: np.ndarray, cfg: ReleaseConfig, c: int, r: int
+         ) -> SymbolicTokenPolicy:
+    """The 45 token formulas of candidate ``c``, DAgger round ``r``, fitted on (X, Y)."""
+    fits = [fit_one({"params": cfg.sr_params(),
+                     "seed": sr_seed(cfg.seed, _SEED_OFFSET + c + _ROUND_OFFSET * r, k),
+                     "X": Xk, "y": yk, "warm": None})
+            for k, (Xk, yk) in ((k, column(X, Y, k)) for k in range(Y.shape[1]))]
+    bounds = target_bounds(Y) if cfg.sr_bounds else None
+    return SymbolicTokenPolicy([Expression.from_json(f["expression"]) for f in fits],
+                               cfg.state, bounds, grammar=cfg.grammar_mask)
 
 
 def final_fits(model: StackGRU, config: ReleaseConfig,
@@ -54,35 +69,39 @@ def final_fits(model: StackGRU, config: ReleaseConfig,
                                             .generate_state(1)[0]))
     valid: list[np.ndarray] = []
     draws = 0
-    while len(valid) < config.sr_molecules and draws < 100:
+    want = config.final_fit_molecules
+    while len(valid) < want and draws < max(100, 2 * -(-want // 50)):
         seqs, _ = nn_sample(model, 50, gen)
         valid += [s for s in seqs if is_valid(finished_smiles(s))]
         draws += 1
-    n = min(len(valid), config.sr_molecules)
+    n = min(len(valid), want)
     if n == 0:
         raise RuntimeError("the fine-tuned generator sampled no valid molecule in 5,000 tries")
-    X, Y, info = sr_data(model, valid[:n], np.ones(n), cfg)
-    bounds = target_bounds(Y) if config.sr_bounds else None
+    X0, Y0, info = sr_data(model, valid[:n], np.ones(n), cfg)
     max_length = model.config.max_length
     candidates = []
     for c in range(config.final_fits):
-        fits = [fit_one({"params": cfg.sr_params(), "seed": sr_seed(config.seed,
-                                                                    _SEED_OFFSET + c, k),
-                         "X": Xk, "y": yk, "warm": None})
-                for k, (Xk, yk) in ((k, column(X, Y, k)) for k in range(Y.shape[1]))]
-        policy = SymbolicTokenPolicy([Expression.from_json(f["expression"]) for f in fits],
-                                     config.state, bounds, grammar=config.grammar_mask)
+        X, Y = X0, Y0
+        policy = _fit(X, Y, cfg, c, 0)
+        for r in range(1, config.final_dagger + 1):
+            seqs, _ = policy.sample(config.final_dagger_molecules, max_length,
+                                    np.random.default_rng([config.seed, 20, c, r]))
+            Xd, Yd, _ = label_states(model, seqs, cfg)
+            X, Y = np.concatenate([X, Xd]), np.concatenate([Y, Yd])
+            policy = _fit(X, Y, cfg, c, r)
         v, _ = _validity(policy, FINAL_VAL_N, max_length, np.random.default_rng([config.seed,
                                                                                 18, c]))
-        candidates.append((v, policy))
+        candidates.append((v, policy, len(X)))
         log(f"final fit {c + 1} of {config.final_fits}: {v:.1%} of {FINAL_VAL_N} formula-only "
-            "molecules valid")
+            f"molecules valid ({len(X)} states)")
     best = max(range(len(candidates)), key=lambda i: candidates[i][0])
     policy = candidates[best][1]
     _, smiles = _validity(policy, config.formula_n, max_length,
                           np.random.default_rng([config.seed, 19]))
     record = {"fits": config.final_fits, "generations": config.final_fit_generations,
-              "molecules": n, "rows": info["rows"],
-              "candidates_validity": [v for v, _ in candidates], "kept": best,
+              "molecules": n, "rows": info["rows"], "dagger": config.final_dagger,
+              "dagger_molecules": config.final_dagger_molecules,
+              "candidates_rows": [rows for _, _, rows in candidates],
+              "candidates_validity": [v for v, _, _ in candidates], "kept": best,
               "seconds": time.perf_counter() - t0}
     return policy, smiles, record

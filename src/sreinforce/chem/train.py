@@ -175,13 +175,22 @@ def sr_data(model: StackGRU, seqs: list[np.ndarray], rewards: np.ndarray,
     on the states where it is legal (`distill.column`), and the formula policy applies the
     mask itself when it samples. With ``sr_masked_targets`` off Y is the unmasked network's
     (what a formula fitted before this option saw)."""
-    from sreinforce.chem.state import prefix_states
-
     keep = [s for s, r in zip(seqs, rewards, strict=True) if r != 0]
     if not keep:
         return None
-    X = np.concatenate([prefix_states(finished_smiles(s), config.state) for s in keep])
-    ids, mask = pad_ids(keep)
+    return label_states(model, keep, config)
+
+
+def label_states(model: StackGRU, seqs: list[np.ndarray], config: ReleaseConfig
+                 ) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+    """`sr_data` without the filter: the state before every drawn token of each sequence
+    (``<`` .. ``>``, or cut at the length limit without ``>``) and the network's (masked)
+    log-probabilities there. A cut sequence gives its states up to its last token."""
+    from sreinforce.chem.state import prefix_states
+    from sreinforce.chem.vocab import decode
+
+    X = np.concatenate([prefix_states(decode(s), config.state)[: len(s) - 1] for s in seqs])
+    ids, mask = pad_ids(seqs)
     masked = config.grammar_mask and config.sr_masked_targets
     with torch.no_grad():
         ids_t = torch.from_numpy(ids)
