@@ -81,7 +81,16 @@ EXPECTED = {
         "sr_fits.csv": "9c2d42554015f0a6",
     },
 }
-# chem-s-release is not recorded for this machine since 2026-12-20 (see EXPECTED_AVX2)
+EXPECTED["chem-s-release"] = {
+    "iterations.csv": "be4a5cfd24121c0a",
+    "formulas.json": "baec938d0d71d569",
+    "samples_after.csv": "aab020ced3d33303",
+}
+"""chem-s-release recorded again for this machine's kind on 2026-12-20 (twelfth session: AMD
+EPYC with AVX-512, where every other digest of this set still holds), after the packed
+passes: the code of 806301c and of the commit that recorded it give these digests there.
+samples_after.csv is the AVX2 machine's too (sampling is bitwise the same); the teacher
+forcing behind iterations.csv and formulas.json differs in its last bits between the two."""
 
 
 EXPECTED_AVX2 = {

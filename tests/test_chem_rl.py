@@ -1,5 +1,7 @@
 """ReLeaSE / S-ReLeaSE fine-tuning: resampling cap, discounting, symbolic policy, toy loops."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -96,7 +98,11 @@ def test_cli_errors_are_one_line(capsys, tmp_path):
     assert err.count("\n") == 1 and "invalid choice" in err
     for flag, value, needle in (("--kl-coef", "-1", "kl_coef must be >= 0"),
                                 ("--lr", "0", "lr must be > 0"),
-                                ("--max-tries", "0", "max_tries must be >= 1")):
+                                ("--max-tries", "0", "max_tries must be >= 1"),
+                                ("--final-dagger", "-1", "final_dagger must be >= 0"),
+                                ("--final-fits", "101", "final_fits must be at most 100"),
+                                ("--final-fit-molecules", "0",
+                                 "final_fit_molecules must be >= 1")):
         assert main(["chem", "train", flag, value, "--out", str(tmp_path / "x")]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and needle in err, err
@@ -293,13 +299,39 @@ def test_final_fits_keep_the_candidate_whose_molecules_are_most_often_valid():
     config = ReleaseConfig(algo="s-release", sr_population=20, final_fits=3,
                            final_fit_generations=2, formula_n=20, final_fit_molecules=2)
     policy, smiles, record = final_fits(model, config)
-    v = record["candidates_validity"]
+    v = record["candidates_score"]  # valid and distinct
     assert len(v) == 3 and record["kept"] == int(np.argmax(v)) and all(0 <= x <= 1 for x in v)
+    assert all(s <= x for s, x in zip(v, record["candidates_validity"], strict=True))
     assert len(policy.formulas) == 45 and len(smiles) == 20
     assert record["molecules"] == 2 and record["rows"] > 2
     assert record["candidates_rows"] == [record["rows"]] * 3  # no DAgger round
+    assert all(0 <= c <= 1 for c in record["candidates_cut"])
+    assert all(x > 0 for x in record["candidates_nll"])  # -log pi_sym of the drawn tokens
     again = final_fits(model, config)[2]  # same seed, same candidates
-    assert again["candidates_validity"] == v
+    assert again["candidates_score"] == v
+
+
+def test_final_combine_swaps_in_a_formula_only_when_the_score_rises(monkeypatch):
+    from sreinforce.chem import final, weights
+    from sreinforce.chem.final import final_fits
+
+    monkeypatch.setattr(final, "FINAL_VAL_N", 30)  # a small budget: 90 scorings of 30 draws
+    FINAL_VAL_N = final.FINAL_VAL_N
+    model, _ = weights.generator(None)
+    config = ReleaseConfig(algo="s-release", sr_population=20, final_fits=3,
+                           final_fit_generations=2, formula_n=10, final_fit_molecules=3,
+                           final_combine=True)
+    policy, _, record = final_fits(model, config)
+    c = record["combine"]
+    steps = [c["start"]] + [s["score"] for s in c["swaps"]]
+    assert all(b > a for a, b in zip(steps, steps[1:], strict=False)) and c["end"] == steps[-1]
+    assert all(s["candidate"] != record["kept"] for s in c["swaps"])
+    tokens = [s["token"] for s in c["swaps"]]
+    assert tokens == sorted(tokens)  # one pass over the tokens
+    assert all(0 <= v <= 1 and abs(v * FINAL_VAL_N - round(v * FINAL_VAL_N)) < 1e-9
+               for v in steps)
+    plain = final_fits(model, dataclasses.replace(config, final_combine=False))[2]
+    assert plain["combine"] is None and plain["candidates_score"] == record["candidates_score"]
 
 
 def test_final_dagger_adds_the_formulas_own_states_labelled_by_the_network():
@@ -329,3 +361,16 @@ def test_final_dagger_adds_the_formulas_own_states_labelled_by_the_network():
 def test_final_fits_must_be_non_negative():
     with pytest.raises(UserError, match="final_fits must be >= 0"):
         ReleaseConfig(algo="s-release", final_fits=-1).validate()
+
+
+def test_final_fits_line_names_the_selection_and_the_combination():
+    from sreinforce.chem.report import final_fits_line
+
+    new = {"fits": 2, "generations": 5, "candidates_score": [0.1, 0.5],
+           "combine": {"swaps": [{"token": 1}], "start": 0.5, "end": 0.6}}
+    line = final_fits_line(new)
+    assert "kept by valid and distinct: 10.0%, 50.0%" in line
+    assert "1 formulas swapped in: 50.0% -> 60.0%" in line
+    old = {"fits": 3, "generations": 200, "candidates_validity": [0.2], "combine": None}
+    assert "kept by validity: 20.0%" in final_fits_line(old)
+    assert "combined" not in final_fits_line(old)

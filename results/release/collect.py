@@ -3,10 +3,12 @@ the corpus reference row.
 
     PYTHONPATH=src python results/release/collect.py [SEEDS [OUT]]
 
-SEEDS (default results/release/masked, the masked recipe's grid) holds the runs, named
-KIND-ALGO-SEED with KIND recipe, defaults or a probe name, and wall.txt; OUT (default
-results/release) gets summary.json, tables.md and in_range_{recipe,defaults}.png. The grid of
-the unmasked recipe: ``collect.py results/release/seeds results/release/seeds``.
+SEEDS (default results/release/masked-rerun, the masked recipe's grid of the twelfth session)
+holds the runs, named KIND-ALGO-SEED with KIND recipe, defaults or a probe name, and wall.txt;
+OUT (default results/release) gets summary.json, tables.md and in_range_{recipe,defaults}.png.
+The earlier grids: ``collect.py results/release/masked results/release/masked`` (the masked
+recipe's first grid, eleventh session) and ``collect.py results/release/seeds
+results/release/seeds`` (the unmasked recipe).
 """
 
 import json
@@ -22,7 +24,7 @@ from sreinforce.chem.vocab import load_corpus
 from sreinforce.runio import read_csv, read_json
 
 R = Path("results/release")
-SEEDS = Path(sys.argv[1]) if len(sys.argv) > 1 else R / "masked"
+SEEDS = Path(sys.argv[1]) if len(sys.argv) > 1 else R / "masked-rerun"
 OUT = Path(sys.argv[2]) if len(sys.argv) > 2 else R
 KEYS = ("validity", "unique_1k", "unique_10k", "novelty", "intdiv", "scaffold_share", "fcd",
         "in_range_rdkit", "in_range_predictor", "sa_mean", "qed_mean", "heavy_atoms_mean")
@@ -52,7 +54,7 @@ def runs() -> list[dict]:
         if "formula_only" in s:
             run["formula_only"] = s["formula_only"]
             run["fits"] = s["fits"]
-        if "final_formula_only" in s:  # results/release/final_fits.py (--final-fits 3)
+        if "final_formula_only" in s:  # --final-fits K (or results/release/final_fits.py)
             run["final_formula_only"] = s["final_formula_only"]
             run["final_fits"] = s["final_fits"]
         out.append(run)
@@ -112,7 +114,14 @@ def tables(data: dict) -> list[str]:
                                   if r["flags"] == f and r["algo"] == a
                                   and "final_formula_only" in r], "validity")
                         if a == "s-release" else "-" for f, a in present]
-    lines.append("| final formulas alone (--final-fits 3): validity | " + " | ".join(row) + " |")
+    settings = sorted({(r["flags"], r["final_fits"]["fits"], bool(r["final_fits"].get("combine")))
+                       for r in rs if "final_fits" in r})
+    if len({k[1:] for k in settings}) == 1:  # one setting for every run
+        label = f"--final-fits {settings[0][1]}" + (" --final-combine" if settings[0][2] else "")
+    else:
+        label = "; ".join(f"{f}: --final-fits {k}" + (" --final-combine" if c else "")
+                          for f, k, c in settings)
+    lines.append(f"| final formulas alone ({label}): validity | " + " | ".join(row) + " |")
     row = ["-", "-"] + [mean_std([r["final_formula_only"]["in_range_rdkit"] for r in rs
                                   if r["flags"] == f and r["algo"] == a
                                   and "final_formula_only" in r], "in_range_rdkit")

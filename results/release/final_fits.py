@@ -33,6 +33,7 @@ ap.add_argument("--probe", type=Path)
 args = ap.parse_args()
 k, dirs = args.k, args.dirs
 overrides = {kv.split("=")[0]: int(kv.split("=")[1]) for kv in args.set}
+overrides = {k: bool(v) if k == "final_combine" else v for k, v in overrides.items()}
 canon, _ = corpus_stats(tuple(load_corpus()))
 for d in dirs:
     raw = json.loads((d / "config.json").read_text())["config"]

@@ -245,6 +245,10 @@ def add_commands(sub) -> None:
                         "own molecules visit with the network and refit (default 0)")
     p.add_argument("--final-dagger-molecules", type=int, default=None,
                    help="formula-sampled molecules per DAgger round (default 50)")
+    p.add_argument("--final-combine", action="store_true", default=None,
+                   help="after the final fits' selection, take each token's formula from "
+                        "whichever candidate makes the set generate more valid molecules "
+                        "alone (one greedy pass; default off)")
     p.add_argument("--seed", type=int, default=0, help="seed of every RNG of the run")
     p.set_defaults(func=_guarded(cmd_train))
 

@@ -168,6 +168,9 @@ class ReleaseConfig:
     log-probabilities, add them to the data and refit (`chem.final`; 0 = off)."""
     final_dagger_molecules: int = 50
     """Formula-sampled molecules per DAgger round."""
+    final_combine: bool = False
+    """After the selection, one greedy pass over the tokens that takes token k's formula from
+    another candidate when the set then generates more valid molecules alone (`chem.final`)."""
     seed: int = 0
     extra: dict = field(default_factory=dict)
     """Free-form notes stored with the config."""

@@ -1,17 +1,22 @@
-"""S-ReLeaSE's final formulas: refits on the fine-tuned generator, selected by validity.
+"""S-ReLeaSE's final formulas: refits on the fine-tuned generator, selected by what they
+generate alone (valid and distinct molecules).
 
 The online fits (every ``sr_every`` iterations, 50 GP generations) drive the IS steps; how well
 their last set generates molecules alone varies a lot between seeds (docs/chem.md: one GP run
-per token, 6-67% valid). With ``final_fits`` K > 0, after fine-tuning: ``sr_molecules`` valid
-molecules are sampled from the fine-tuned generator (torch seed ``[seed, 17]``), their states
-labelled with log pi_theta, and the 45 token formulas fitted K times (SR seeds differ, the
-online settings with ``final_fit_generations`` GP generations). Each candidate set samples
-``FINAL_VAL_N`` molecules alone (rng ``[seed, 18]``) and the set with the most valid ones is
-kept: selection by what the formulas generate, as `imitation` selects control formulas by
-return. The kept set is written to ``final_formulas.json``; its own formula-only sample
-(``formula_n`` molecules, rng ``[seed, 19]``, disjoint from the selection's) is
-``final_formula_only`` in summary.json, beside the online set's ``formula_only``.
-"""
+per token, 6-67% valid). With ``final_fits`` K > 0, after fine-tuning: ``final_fit_molecules``
+valid molecules are sampled from the fine-tuned generator (torch seed ``[seed, 17]``), their
+states labelled with log pi_theta, and the 45 token formulas fitted K times (SR seeds differ,
+the online settings with ``final_fit_generations`` GP generations). With ``final_dagger`` R
+each candidate then takes R DAgger rounds: ``final_dagger_molecules`` molecules drawn from the
+candidate alone (rng ``[seed, 20, c, r]``), every state they visit labelled by the network and
+added to the data, and a refit. Each candidate set samples ``FINAL_VAL_N`` molecules alone
+(rng ``[seed, 18, c]``) and the set with the most valid and distinct ones is kept: selection
+by what the formulas generate, as `imitation` selects control formulas by return. With
+``final_combine`` one greedy pass over the tokens then swaps in another candidate's formula
+for token k where the set scores higher (`_combine`). The kept set is written
+to ``final_formulas.json``; its own formula-only sample (``formula_n`` molecules, rng
+``[seed, 19]``, disjoint from the selection's) is ``final_formula_only`` in summary.json,
+beside the online set's ``formula_only``."""
 
 from __future__ import annotations
 
@@ -27,8 +32,7 @@ from sreinforce.chem.config import ReleaseConfig
 from sreinforce.chem.generator import StackGRU
 from sreinforce.chem.molecules import is_valid
 from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy
-from sreinforce.chem.train import (finished_smiles, label_states, nn_sample, sr_data,
-                                   target_bounds)
+from sreinforce.chem.train import finished_smiles, label_states, nn_sample, sr_data, target_bounds
 from sreinforce.distill import column, fit_one, sr_seed
 from sreinforce.symbolic.expression import Expression
 
@@ -40,11 +44,19 @@ _ROUND_OFFSET = 100
 """DAgger round r of candidate c is fit index 1000 + c + 100 r (c < 100)."""
 
 
-def _validity(policy: SymbolicTokenPolicy, n: int, max_length: int,
-              rng: np.random.Generator) -> tuple[float, list[str]]:
-    seqs, _ = policy.sample(n, max_length, rng)
+def _score(policy: SymbolicTokenPolicy, n: int, max_length: int,
+           rng: np.random.Generator) -> tuple[float, list[str], dict[str, float]]:
+    """(the selection score: the share of the ``n`` molecules that are valid and distinct,
+    the SMILES, diagnostics: the share valid, the share cut at the length limit without
+    ``>`` and the mean per-token -log pi_sym of the drawn tokens). Validity alone rewards a
+    set that writes the same few small molecules (a combined set made 64.7% valid molecules
+    of 5.7 heavy atoms, 33% of them unique: results/release/probes.md)."""
+    seqs, logps = policy.sample(n, max_length, rng)
     smiles = [finished_smiles(s) for s in seqs]
-    return sum(map(is_valid, smiles)) / len(smiles), smiles
+    valid = [s for s in smiles if is_valid(s)]
+    diag = {"valid": len(valid) / n, "cut": sum(not s for s in smiles) / n,
+            "nll": float(np.mean(-np.concatenate(logps)))}
+    return len(set(valid)) / n, smiles, diag
 
 
 def _fit(X: np.ndarray, Y: np.ndarray, cfg: ReleaseConfig, c: int, r: int
@@ -89,19 +101,61 @@ def final_fits(model: StackGRU, config: ReleaseConfig,
             Xd, Yd, _ = label_states(model, seqs, cfg)
             X, Y = np.concatenate([X, Xd]), np.concatenate([Y, Yd])
             policy = _fit(X, Y, cfg, c, r)
-        v, _ = _validity(policy, FINAL_VAL_N, max_length, np.random.default_rng([config.seed,
-                                                                                18, c]))
-        candidates.append((v, policy, len(X)))
-        log(f"final fit {c + 1} of {config.final_fits}: {v:.1%} of {FINAL_VAL_N} formula-only "
-            f"molecules valid ({len(X)} states)")
+        v, _, diag = _score(policy, FINAL_VAL_N, max_length,
+                            np.random.default_rng([config.seed, 18, c]))
+        candidates.append((v, policy, len(X), diag))
+        log(f"final fit {c + 1} of {config.final_fits}: of {FINAL_VAL_N} formula-only "
+            f"molecules {diag['valid']:.1%} valid, {v:.1%} valid and distinct, "
+            f"{diag['cut']:.1%} cut at the length limit ({len(X)} states)")
     best = max(range(len(candidates)), key=lambda i: candidates[i][0])
     policy = candidates[best][1]
-    _, smiles = _validity(policy, config.formula_n, max_length,
+    combine = _combine(policy, [c[1] for c in candidates], max_length, config, log) \
+        if config.final_combine and len(candidates) > 1 else None
+    if combine is not None:
+        policy = combine.pop("policy")
+    _, smiles, _ = _score(policy, config.formula_n, max_length,
                           np.random.default_rng([config.seed, 19]))
     record = {"fits": config.final_fits, "generations": config.final_fit_generations,
               "molecules": n, "rows": info["rows"], "dagger": config.final_dagger,
               "dagger_molecules": config.final_dagger_molecules,
-              "candidates_rows": [rows for _, _, rows in candidates],
-              "candidates_validity": [v for v, _, _ in candidates], "kept": best,
-              "seconds": time.perf_counter() - t0}
+              "candidates_rows": [c[2] for c in candidates],
+              "candidates_score": [c[0] for c in candidates],
+              "candidates_validity": [c[3]["valid"] for c in candidates],
+              "candidates_cut": [c[3]["cut"] for c in candidates],
+              "candidates_nll": [c[3]["nll"] for c in candidates], "kept": best,
+              "combine": combine, "seconds": time.perf_counter() - t0}
     return policy, smiles, record
+
+
+def _combine(policy: SymbolicTokenPolicy, candidates: list[SymbolicTokenPolicy],
+             max_length: int, config: ReleaseConfig, log: Callable[[str], None]
+             ) -> dict[str, Any]:
+    """One greedy pass over the 45 tokens: token k's formula is taken from another candidate
+    when the set then samples more valid and distinct molecules alone. Every set is scored on
+    the same ``FINAL_VAL_N`` draws (rng ``[seed, 21]``: common random numbers, so a swap is
+    judged on the same uniforms as the set it would replace). The set keeps the kept
+    candidate's bounds: without DAgger rounds every candidate was fitted on the same data, so
+    their bounds are the same."""
+    def score(formulas: list[Expression]) -> float:
+        trial = SymbolicTokenPolicy(formulas, policy.design, policy.bounds,
+                                    grammar=policy.grammar)
+        return _score(trial, FINAL_VAL_N, max_length,
+                      np.random.default_rng([config.seed, 21]))[0]
+
+    formulas = list(policy.formulas)
+    start = best = score(formulas)
+    swaps = []
+    for k in range(len(formulas)):
+        for c, other in enumerate(candidates):
+            if other.formulas[k] is formulas[k] or other is policy:
+                continue
+            trial = formulas[:k] + [other.formulas[k]] + formulas[k + 1:]
+            v = score(trial)
+            if v > best:
+                formulas, best = trial, v
+                swaps.append({"token": k, "candidate": c, "score": v})
+    log(f"final combine: {start:.1%} -> {best:.1%} of {FINAL_VAL_N} valid and distinct with "
+        f"{len(swaps)} formulas swapped in")
+    return {"policy": SymbolicTokenPolicy(formulas, policy.design, policy.bounds,
+                                          grammar=policy.grammar),
+            "start": start, "end": best, "swaps": swaps}

@@ -141,10 +141,7 @@ def write_report(out: Path, summary: dict[str, Any], rows: list[dict], before: l
         lines += [f"- `{m}`" for m in summary["formula_only_molecules"][:5]]
     if "final_formula_only" in summary:
         s, f = summary["final_formula_only"], summary["final_fits"]
-        lines += ["", f"Final formulas ({f['fits']} refits of {f['generations']} generations on "
-                  f"the fine-tuned generator, kept by validity: "
-                  f"{', '.join(f'{v:.1%}' for v in f['candidates_validity'])}; "
-                  f"final_formulas.json) alone ({s['n']} molecules): validity "
+        lines += ["", final_fits_line(f) + f" alone ({s['n']} molecules): validity "
                   f"{s['validity']:.1%}, unique {s['uniqueness']:.1%}, in range (RDKit) "
                   f"{s['in_range_rdkit']:.1%}. Examples:", ""]
         lines += [f"- `{m}`" for m in summary["final_formula_only_molecules"][:5]]
@@ -155,6 +152,18 @@ PERCENT = ("validity", "unique_1k", "unique_10k", "uniqueness", "novelty", "in_r
            "in_range_predictor")
 NUMBERS = ("intdiv", "scaffold_share", "fcd", "sa_mean", "qed_mean", "heavy_atoms_mean",
            "crippen_logp_mean", "predicted_logp_mean", "mean_reward")
+
+
+def final_fits_line(f: dict[str, Any]) -> str:
+    """How a run's final formulas were made, from its ``final_fits`` record."""
+    key, what = (("candidates_score", "valid and distinct") if "candidates_score" in f
+                 else ("candidates_validity", "validity"))
+    c = f.get("combine")
+    return (f"Final formulas ({f['fits']} refits of {f['generations']} generations on the "
+            f"fine-tuned generator, kept by {what}: "
+            f"{', '.join(f'{v:.1%}' for v in f[key])}"
+            + (f"; combined, {len(c['swaps'])} formulas swapped in: {c['start']:.1%} -> "
+               f"{c['end']:.1%}" if c else "") + "; final_formulas.json)")
 
 
 def _fmt(key: str, value: Any) -> str:
