@@ -10,12 +10,17 @@ SR=${SR:-sreinforce}
 one() {  # kind algo seed
   kind=$1; algo=$2; seed=$3; name=$kind-$algo-$seed
   if [ $kind = recipe ]; then F=$T; else F=; fi
-  if [ $algo = s-release ]; then F="$F --final-fits 3"; fi
+  if [ $algo = s-release ]; then
+    if [ $kind = recipe ]; then F="$F $FINAL_RECIPE"; else F="$F $FINAL_DEFAULTS"; fi
+  fi
   start=$(date +%s)
   $SR chem train --algo $algo --seed $seed --n-to-generate 200 $F --out $O/$name > $O/$name.log 2>&1
   echo "$name $(( $(date +%s) - start ))" >> $O/wall.txt
 }
-export -f one; export T O SR
+# the S-ReLeaSE runs' final fits; the grids of masked/ and masked-rerun/ ran with the defaults
+FINAL_RECIPE=${FINAL_RECIPE---final-fits 3}
+FINAL_DEFAULTS=${FINAL_DEFAULTS---final-fits 3}
+export -f one; export T O SR FINAL_RECIPE FINAL_DEFAULTS
 start=$(date +%s)
 echo "$(date) start" > $O/started.txt
 for k in recipe defaults; do for a in s-release release; do for s in 0 1 2; do echo $k $a $s; done; done; done | xargs -P 2 -L 1 bash -c 'one "$0" "$1" "$2"'
