@@ -4,8 +4,9 @@
 # the repository root with the package installed (make install). Monitoring with 200 molecules
 # per iteration (its own random stream), 10,000 molecules per before/after evaluation,
 # S-ReLeaSE with --final-fits 3. Longest runs first, so the two slots end together.
+# RECIPE_EXTRA: flags added to the recipe's (empty for masked/ and masked-rerun/).
 O=${O:-results/release/masked}
-T="--baseline mean --max-tries 1 --gamma 1 --kl-coef 0.6 --repeat-limit 2 --lr 2e-3 --anneal-lr --grammar-mask --anchor-coef 0.5 --n-policy-replay 80"
+T="--baseline mean --max-tries 1 --gamma 1 --kl-coef 0.6 --repeat-limit 2 --lr 2e-3 --anneal-lr --grammar-mask --anchor-coef 0.5 --n-policy-replay 80 $RECIPE_EXTRA"
 SR=${SR:-sreinforce}
 one() {  # kind algo seed
   kind=$1; algo=$2; seed=$3; name=$kind-$algo-$seed
