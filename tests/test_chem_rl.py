@@ -102,7 +102,9 @@ def test_cli_errors_are_one_line(capsys, tmp_path):
                                 ("--final-dagger", "-1", "final_dagger must be >= 0"),
                                 ("--final-fits", "101", "final_fits must be at most 100"),
                                 ("--final-fit-molecules", "0",
-                                 "final_fit_molecules must be >= 1")):
+                                 "final_fit_molecules must be >= 1"),
+                                ("--final-combine-passes", "0",
+                                 "final_combine_passes must be >= 1")):
         assert main(["chem", "train", flag, value, "--out", str(tmp_path / "x")]) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and needle in err, err
@@ -320,16 +322,22 @@ def test_final_combine_swaps_in_a_formula_only_when_the_score_rises(monkeypatch)
     model, _ = weights.generator(None)
     config = ReleaseConfig(algo="s-release", sr_population=20, final_fits=3,
                            final_fit_generations=2, formula_n=10, final_fit_molecules=3,
-                           final_combine=True)
+                           final_combine=True, final_combine_passes=2)
     policy, _, record = final_fits(model, config)
     c = record["combine"]
     steps = [c["start"]] + [s["score"] for s in c["swaps"]]
     assert all(b > a for a, b in zip(steps, steps[1:], strict=False)) and c["end"] == steps[-1]
-    assert all(s["candidate"] != record["kept"] for s in c["swaps"])
-    tokens = [s["token"] for s in c["swaps"]]
-    assert tokens == sorted(tokens)  # one pass over the tokens
     assert all(0 <= v <= 1 and abs(v * FINAL_VAL_N - round(v * FINAL_VAL_N)) < 1e-9
                for v in steps)
+    # the first pass never takes the kept candidate's own formulas; each pass goes over the
+    # tokens in order; the passes stop after one without a swap
+    assert all(s["candidate"] != record["kept"] for s in c["swaps"] if s["pass"] == 1)
+    assert 1 <= c["passes"] <= 2
+    for p in range(1, c["passes"] + 1):
+        tokens = [s["token"] for s in c["swaps"] if s["pass"] == p]
+        assert tokens == sorted(tokens)
+        assert tokens or p == c["passes"]
+    assert c["passes"] == 2 or not any(s["pass"] == c["passes"] for s in c["swaps"])
     plain = final_fits(model, dataclasses.replace(config, final_combine=False))[2]
     assert plain["combine"] is None and plain["candidates_score"] == record["candidates_score"]
 

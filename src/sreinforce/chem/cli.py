@@ -249,6 +249,9 @@ def add_commands(sub) -> None:
                    help="after the final fits' selection, take each token's formula from "
                         "whichever candidate makes the set generate more valid molecules "
                         "alone (one greedy pass; default off)")
+    p.add_argument("--final-combine-passes", type=int, default=None,
+                   help="greedy passes of --final-combine over the tokens; it stops after a "
+                        "pass without a swap (default 1)")
     p.add_argument("--seed", type=int, default=0, help="seed of every RNG of the run")
     p.set_defaults(func=_guarded(cmd_train))
 

@@ -170,7 +170,10 @@ class ReleaseConfig:
     """Formula-sampled molecules per DAgger round."""
     final_combine: bool = False
     """After the selection, one greedy pass over the tokens that takes token k's formula from
-    another candidate when the set then generates more valid molecules alone (`chem.final`)."""
+    another candidate when the set then generates more valid and distinct molecules alone
+    (`chem.final`)."""
+    final_combine_passes: int = 1
+    """Passes of the combination over the tokens; it stops after a pass without a swap."""
     seed: int = 0
     extra: dict = field(default_factory=dict)
     """Free-form notes stored with the config."""
@@ -201,7 +204,8 @@ class ReleaseConfig:
                      "formula_n", "fcd_n",
                      "max_tries", "sr_every", "sr_start", "sr_molecules", "anchor_batch",
                      "anchor_draw",
-                     "final_fit_generations", "final_fit_molecules", "final_dagger_molecules"):
+                     "final_fit_generations", "final_fit_molecules", "final_dagger_molecules",
+                     "final_combine_passes"):
             if getattr(self, name) < 1:
                 raise UserError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.state not in DESIGNS:

@@ -13,7 +13,8 @@ added to the data, and a refit. Each candidate set samples ``FINAL_VAL_N`` molec
 (rng ``[seed, 18, c]``) and the set with the most valid and distinct ones is kept: selection
 by what the formulas generate, as `imitation` selects control formulas by return. With
 ``final_combine`` one greedy pass over the tokens then swaps in another candidate's formula
-for token k where the set scores higher (`_combine`). The kept set is written
+for token k where the set scores higher (`_combine`; ``final_combine_passes`` passes, until
+one makes no swap). The kept set is written
 to ``final_formulas.json``; its own formula-only sample (``formula_n`` molecules, rng
 ``[seed, 19]``, disjoint from the selection's) is ``final_formula_only`` in summary.json,
 beside the online set's ``formula_only``."""
@@ -130,8 +131,10 @@ def final_fits(model: StackGRU, config: ReleaseConfig,
 def _combine(policy: SymbolicTokenPolicy, candidates: list[SymbolicTokenPolicy],
              max_length: int, config: ReleaseConfig, log: Callable[[str], None]
              ) -> dict[str, Any]:
-    """One greedy pass over the 45 tokens: token k's formula is taken from another candidate
-    when the set then samples more valid and distinct molecules alone. Every set is scored on
+    """Greedy passes over the 45 tokens (``final_combine_passes``, stopping after a pass
+    without a swap): token k's formula is taken from another candidate when the set then
+    samples more valid and distinct molecules alone; from the second pass on, the kept
+    candidate's own formula may come back. Every set is scored on
     the same ``FINAL_VAL_N`` draws (rng ``[seed, 21]``: common random numbers, so a swap is
     judged on the same uniforms as the set it would replace). The set keeps the kept
     candidate's bounds: without DAgger rounds every candidate was fitted on the same data, so
@@ -144,18 +147,29 @@ def _combine(policy: SymbolicTokenPolicy, candidates: list[SymbolicTokenPolicy],
 
     formulas = list(policy.formulas)
     start = best = score(formulas)
-    swaps = []
-    for k in range(len(formulas)):
-        for c, other in enumerate(candidates):
-            if other.formulas[k] is formulas[k] or other is policy:
-                continue
-            trial = formulas[:k] + [other.formulas[k]] + formulas[k + 1:]
-            v = score(trial)
-            if v > best:
-                formulas, best = trial, v
-                swaps.append({"token": k, "candidate": c, "score": v})
-    log(f"final combine: {start:.1%} -> {best:.1%} of {FINAL_VAL_N} valid and distinct with "
-        f"{len(swaps)} formulas swapped in")
-    return {"policy": SymbolicTokenPolicy(formulas, policy.design, policy.bounds,
-                                          grammar=policy.grammar),
-            "start": start, "end": best, "swaps": swaps}
+    swaps: list[dict[str, Any]] = []
+    passes = 0
+    while passes < config.final_combine_passes:
+        passes += 1
+        before = len(swaps)
+        for k in range(len(formulas)):
+            for c, other in enumerate(candidates):
+                if other.formulas[k] is formulas[k] or (other is policy and passes == 1):
+                    continue
+                trial = formulas[:k] + [other.formulas[k]] + formulas[k + 1:]
+                v = score(trial)
+                if v > best:
+                    formulas, best = trial, v
+                    swaps.append({"token": k, "candidate": c, "score": v,
+                                  **({"pass": passes} if config.final_combine_passes > 1
+                                     else {})})
+        log(f"final combine, pass {passes}: {start:.1%} -> {best:.1%} of {FINAL_VAL_N} valid "
+            f"and distinct with {len(swaps)} formulas swapped in")
+        if len(swaps) == before:
+            break
+    out: dict[str, Any] = {"policy": SymbolicTokenPolicy(formulas, policy.design, policy.bounds,
+                                                         grammar=policy.grammar),
+                           "start": start, "end": best, "swaps": swaps}
+    if config.final_combine_passes > 1:  # the key is absent for one pass (older records)
+        out["passes"] = passes
+    return out
