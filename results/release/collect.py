@@ -3,11 +3,12 @@ the corpus reference row.
 
     PYTHONPATH=src python results/release/collect.py [SEEDS [OUT]]
 
-SEEDS (default results/release/masked-rerun, the masked recipe's grid of the twelfth session)
+SEEDS (default results/release/masked-ro0, the masked recipe's grid of the thirteenth session)
 holds the runs, named KIND-ALGO-SEED with KIND recipe, defaults or a probe name, and wall.txt;
 OUT (default results/release) gets summary.json, tables.md and in_range_{recipe,defaults}.png.
-The earlier grids: ``collect.py results/release/masked results/release/masked`` (the masked
-recipe's first grid, eleventh session) and ``collect.py results/release/seeds
+The earlier grids: ``collect.py results/release/masked-rerun results/release/masked-rerun``
+(the masked recipe with reward_out 1, twelfth session), ``collect.py results/release/masked
+results/release/masked`` (the masked recipe's first grid, eleventh session) and ``collect.py results/release/seeds
 results/release/seeds`` (the unmasked recipe).
 """
 
@@ -24,13 +25,25 @@ from sreinforce.chem.vocab import load_corpus
 from sreinforce.runio import read_csv, read_json
 
 R = Path("results/release")
-SEEDS = Path(sys.argv[1]) if len(sys.argv) > 1 else R / "masked-rerun"
+SEEDS = Path(sys.argv[1]) if len(sys.argv) > 1 else R / "masked-ro0"
 OUT = Path(sys.argv[2]) if len(sys.argv) > 2 else R
 KEYS = ("validity", "unique_1k", "unique_10k", "novelty", "intdiv", "scaffold_share", "fcd",
         "in_range_rdkit", "in_range_predictor", "sa_mean", "qed_mean", "heavy_atoms_mean")
 PCT = {"validity", "unique_1k", "unique_10k", "novelty", "in_range_rdkit", "in_range_predictor"}
 GOALS = (("in_range_rdkit", 0.90), ("validity", 0.95), ("unique_10k", 0.95), ("novelty", 0.80),
          ("intdiv", 0.85))
+
+
+def final_flags(record: dict) -> str:
+    """The `chem train` flags that made a run's final-fit record (defaults left out)."""
+    flags = f"--final-fits {record['fits']}"
+    if record.get("generations", 200) != 200:
+        flags += f" --final-fit-generations {record['generations']}"
+    if record.get("combine"):
+        flags += " --final-combine"
+        if record["combine"].get("passes") is not None:
+            flags += f" --final-combine-passes {record['combine']['passes']}"
+    return flags
 
 
 def runs() -> list[dict]:
@@ -114,13 +127,11 @@ def tables(data: dict) -> list[str]:
                                   if r["flags"] == f and r["algo"] == a
                                   and "final_formula_only" in r], "validity")
                         if a == "s-release" else "-" for f, a in present]
-    settings = sorted({(r["flags"], r["final_fits"]["fits"], bool(r["final_fits"].get("combine")))
-                       for r in rs if "final_fits" in r})
-    if len({k[1:] for k in settings}) == 1:  # one setting for every run
-        label = f"--final-fits {settings[0][1]}" + (" --final-combine" if settings[0][2] else "")
+    settings = sorted({(r["flags"], final_flags(r["final_fits"])) for r in rs if "final_fits" in r})
+    if len({k[1] for k in settings}) == 1:  # one setting for every run
+        label = settings[0][1]
     else:
-        label = "; ".join(f"{f}: --final-fits {k}" + (" --final-combine" if c else "")
-                          for f, k, c in settings)
+        label = "; ".join(f"{f}: {k}" for f, k in settings)
     lines.append(f"| final formulas alone ({label}): validity | " + " | ".join(row) + " |")
     row = ["-", "-"] + [mean_std([r["final_formula_only"]["in_range_rdkit"] for r in rs
                                   if r["flags"] == f and r["algo"] == a
