@@ -248,7 +248,7 @@ def add_commands(sub) -> None:
     p.add_argument("--final-combine", action="store_true", default=None,
                    help="after the final fits' selection, take each token's formula from "
                         "whichever candidate makes the set generate more valid molecules "
-                        "alone (one greedy pass; default off)")
+                        "alone (greedy passes: --final-combine-passes; default off)")
     p.add_argument("--final-combine-passes", type=int, default=None,
                    help="greedy passes of --final-combine over the tokens; it stops after a "
                         "pass without a swap (default 1)")
