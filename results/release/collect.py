@@ -8,8 +8,8 @@ holds the runs, named KIND-ALGO-SEED with KIND recipe, defaults or a probe name,
 OUT (default results/release) gets summary.json, tables.md and in_range_{recipe,defaults}.png.
 The earlier grids: ``collect.py results/release/masked-rerun results/release/masked-rerun``
 (the masked recipe with reward_out 1, twelfth session), ``collect.py results/release/masked
-results/release/masked`` (the masked recipe's first grid, eleventh session) and ``collect.py results/release/seeds
-results/release/seeds`` (the unmasked recipe).
+results/release/masked`` (the masked recipe's first grid, eleventh session) and
+``collect.py results/release/seeds results/release/seeds`` (the unmasked recipe).
 """
 
 import json
