@@ -109,6 +109,12 @@ def test_cli_errors_are_one_line(capsys, tmp_path):
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and needle in err, err
     assert not (tmp_path / "x").exists()
+    (tmp_path / "cache").write_text("kept")
+    assert main(["chem", "train", "--eval-cache", str(tmp_path / "cache"), "--out",
+                 str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "is a file; give a directory" in err, err
+    assert not (tmp_path / "x").exists() and (tmp_path / "cache").read_text() == "kept"
 
 
 def test_missing_rdkit_gives_install_hint(monkeypatch, capsys, tmp_path):
@@ -142,6 +148,55 @@ def test_train_end_to_end_with_shipped_weights(tmp_path):
     # formula-only generation with the tiny budget runs and reports its validity
     assert saved["formula_only"]["n"] == 20 and 0 <= saved["formula_only"]["validity"] <= 1
     assert len(summary["formulas_first_three"]) == 3
+
+
+def test_eval_cache_gives_the_same_run_and_keys_on_what_the_evaluation_reads(tmp_path):
+    """--eval-cache: a run that reads the before evaluation from the cache writes what a run
+    that computes it writes (the monitor and the after sample draw on from the cached
+    generator state); the entry's name changes with the fields the evaluation reads only."""
+    import csv
+    import json
+
+    from sreinforce.chem import eval_cache, weights
+    from sreinforce.chem.run import run
+    from sreinforce.chem.vocab import load_corpus
+
+    config = ReleaseConfig(n_iterations=2, n_policy=2, n_policy_replay=4, n_to_generate=8,
+                           eval_n=24, fcd_n=6, max_tries=2)
+    logs: list[str] = []
+    for name in ("miss", "hit"):  # the miss computes the evaluation, as a run without a cache
+        run(config, tmp_path / name, log=logs.append, eval_cache=tmp_path / "cache")
+    assert len(list((tmp_path / "cache").glob("*.json"))) == 1
+    assert sum("read from the eval cache" in line for line in logs) == 1
+
+    def without_clock(name):
+        summary = json.loads((tmp_path / name / "summary.json").read_text())
+        return {k: v for k, v in summary.items() if not k.endswith("_seconds")}
+
+    miss = without_clock("miss")
+    assert miss["before"]["n"] == 24 and miss["after"]["n"] == 24
+    assert without_clock("hit") == miss
+    for f in ("samples_before.csv", "samples_after.csv"):
+        assert (tmp_path / "hit" / f).read_bytes() == (tmp_path / "miss" / f).read_bytes()
+
+    def iterations(name):  # the monitor's columns draw on from the cached generator state
+        with open(tmp_path / name / "iterations.csv") as f:
+            return [{k: v for k, v in row.items() if not k.endswith("seconds")}
+                    for row in csv.DictReader(f)]
+
+    assert len(iterations("miss")) == 2 and iterations("hit") == iterations("miss")
+    corpus = tuple(load_corpus())
+
+    def key(**changes):
+        return eval_cache.key(dataclasses.replace(config, **changes), weights.generator_path(),
+                              weights.predictor_path(), corpus)
+
+    assert key() == key(algo="s-release", n_iterations=9, lr=1e-2)
+    assert len({key(), key(seed=1), key(eval_n=25), key(grammar_mask=True),
+                key(reward_out=0.0)}) == 5
+    (tmp_path / "cache" / f"{key()}.json").write_text("{")
+    with pytest.raises(UserError, match="delete it"):
+        run(config, tmp_path / "bad", log=logs.append, eval_cache=tmp_path / "cache")
 
 
 def test_kl_penalty_is_zero_at_the_prior_and_pulls_back_to_it():

@@ -5,6 +5,9 @@
 # per iteration (its own random stream), 10,000 molecules per before/after evaluation,
 # S-ReLeaSE with --final-fits 3. Longest runs first, so the two slots end together.
 # RECIPE_EXTRA: flags added to the recipe's (empty for masked/ and masked-rerun/).
+# The runs keep their before evaluations in $O/eval-cache (chem train --eval-cache): a seed's
+# ReLeaSE run reads the one its S-ReLeaSE run made, with the same files as computing it; the
+# grids before masked-b100/ computed every one.
 O=${O:-results/release/masked}
 T="--baseline mean --max-tries 1 --gamma 1 --kl-coef 0.6 --repeat-limit 2 --lr 2e-3 --anneal-lr --grammar-mask --anchor-coef 0.5 --n-policy-replay 80 $RECIPE_EXTRA"
 SR=${SR:-sreinforce}
@@ -15,7 +18,7 @@ one() {  # kind algo seed
     if [ $kind = recipe ]; then F="$F $FINAL_RECIPE"; else F="$F $FINAL_DEFAULTS"; fi
   fi
   start=$(date +%s)
-  $SR chem train --algo $algo --seed $seed --n-to-generate 200 $F --out $O/$name > $O/$name.log 2>&1
+  $SR chem train --algo $algo --seed $seed --n-to-generate 200 $F --eval-cache $O/eval-cache --out $O/$name > $O/$name.log 2>&1
   echo "$name $(( $(date +%s) - start ))" >> $O/wall.txt
 }
 # the S-ReLeaSE runs' final fits; the grids of masked/ and masked-rerun/ ran with the defaults

@@ -128,9 +128,12 @@ def cmd_train(args: argparse.Namespace) -> int:
     config, note = scaled_schedule(ReleaseConfig(**given), set(given))
     config.validate()
     check_new_dir(Path(args.out))
+    if args.eval_cache is not None and Path(args.eval_cache).is_file():
+        raise UserError(f"--eval-cache {args.eval_cache} is a file; give a directory")
     if note:
         print(f"sreinforce: {note}", file=sys.stderr)
-    summary = run(config, Path(args.out), generator=args.generator, compare=args.compare)
+    summary = run(config, Path(args.out), generator=args.generator, compare=args.compare,
+                  eval_cache=args.eval_cache)
     after = summary["after"]
     print(f"{summary['algo']}: final policy reward {summary['final_reward']:.2f}; after "
           f"fine-tuning: {after['validity']:.1%} valid, {after['in_range_rdkit']:.1%} in range "
@@ -176,6 +179,10 @@ def add_commands(sub) -> None:
                    help="which shipped predictor gives the reward")
     p.add_argument("--compare", default=None,
                    help="run directory of the other algo: plot both reward curves")
+    p.add_argument("--eval-cache", default=None, metavar="DIR",
+                   help="keep the before evaluation in DIR and read it from there when a run "
+                        "with the same seed, generator, mask and evaluation settings made it "
+                        "(a grid's ReLeaSE and S-ReLeaSE runs share it; same files either way)")
     p.add_argument("--n-iterations", type=int, default=50)
     p.add_argument("--n-policy", type=int, default=15)
     p.add_argument("--n-policy-replay", type=int, default=10)

@@ -7,7 +7,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from sreinforce.chem.molecules import canonical, crippen_logp, parse
+from sreinforce.chem._rdkit import Chem, Crippen
+from sreinforce.chem.molecules import canonical, parse
 from sreinforce.chem.vocab import in_alphabet
 
 
@@ -25,10 +26,10 @@ def describe(smiles: list[str], predict: Callable[[list[str]], np.ndarray],
         mol = parse(s) if in_alphabet(s) else None
         row = {"smiles": s, "valid": mol is not None, "crippen_logp": None,
                "predicted_logp": None, "heavy_atoms": None}
-        if mol is not None:
-            c = canonical(s)
-            canon.append(c)
-            row.update(crippen_logp=crippen_logp(s), heavy_atoms=mol.GetNumHeavyAtoms())
+        if mol is not None:  # parsed once: canonical() and crippen_logp() would parse again
+            canon.append(Chem.MolToSmiles(mol))
+            row.update(crippen_logp=float(Crippen.MolLogP(mol)),
+                       heavy_atoms=mol.GetNumHeavyAtoms())
         rows.append(row)
     valid = [r for r in rows if r["valid"]]
     if valid:

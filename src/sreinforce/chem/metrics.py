@@ -50,9 +50,13 @@ def unique_at(valid: list[str], k: int) -> float:
 def internal_diversity(valid: list[str], chunk: int = 2000) -> float:
     """IntDiv1 = 1 - mean over all ordered pairs (self-pairs included) of the Tanimoto
     similarity of 1024-bit Morgan radius-2 fingerprints (MOSES's definition)."""
-    if not valid:
+    return _internal_diversity([parse(s) for s in valid], chunk)
+
+
+def _internal_diversity(mols: list, chunk: int = 2000) -> float:
+    if not mols:
         return 0.0
-    fps = np.stack([fingerprint_of(parse(s)) for s in valid]).astype(np.float32)
+    fps = np.stack([fingerprint_of(m) for m in mols]).astype(np.float32)
     counts = fps.sum(axis=1)
     total = 0.0
     for i in range(0, len(fps), chunk):
@@ -65,14 +69,22 @@ def internal_diversity(valid: list[str], chunk: int = 2000) -> float:
 
 def scaffold(smiles: str) -> str:
     """Bemis-Murcko scaffold (canonical SMILES; '' for an acyclic molecule)."""
+    return _scaffold(parse(smiles))
+
+
+def _scaffold(mol) -> str:
     from rdkit.Chem.Scaffolds import MurckoScaffold
 
-    return MurckoScaffold.MurckoScaffoldSmiles(mol=parse(smiles))
+    return MurckoScaffold.MurckoScaffoldSmiles(mol=mol)
 
 
 def scaffold_share(valid: list[str]) -> float:
     """Distinct Bemis-Murcko scaffolds / valid molecules."""
-    return len({scaffold(s) for s in valid}) / len(valid) if valid else 0.0
+    return _scaffold_share([parse(s) for s in valid])
+
+
+def _scaffold_share(mols: list) -> float:
+    return len({_scaffold(m) for m in mols}) / len(mols) if mols else 0.0
 
 
 @lru_cache(maxsize=1)
@@ -89,14 +101,22 @@ def _sascorer():
 
 def sa_scores(valid: list[str]) -> np.ndarray:
     """Synthetic accessibility, 1 (easy) .. 10 (hard)."""
+    return _sa_scores([parse(s) for s in valid])
+
+
+def _sa_scores(mols: list) -> np.ndarray:
     sa = _sascorer()
-    return np.array([sa.calculateScore(parse(s)) for s in valid])
+    return np.array([sa.calculateScore(m) for m in mols])
 
 
 def qed_scores(valid: list[str]) -> np.ndarray:
+    return _qed_scores([parse(s) for s in valid])
+
+
+def _qed_scores(mols: list) -> np.ndarray:
     from rdkit.Chem import QED
 
-    return np.array([QED.qed(parse(s)) for s in valid])
+    return np.array([QED.qed(m) for m in mols])
 
 
 @lru_cache(maxsize=1)
@@ -167,6 +187,7 @@ def benchmark(smiles: list[str], corpus_canonical: frozenset[str],
     canonical corpus SMILES for the FCD, computed on the first ``fcd_n`` valid molecules
     (ChemNet costs ~5-9 CPU ms a molecule; None: no FCD)."""
     valid = valid_canonical(smiles)
+    mols = [parse(s) for s in valid]  # parsed once for the fingerprint, scaffold, SA and QED
     out: dict[str, float | None] = {
         "n": len(smiles), "n_valid": len(valid),
         "validity": len(valid) / len(smiles) if smiles else 0.0}
@@ -174,10 +195,10 @@ def benchmark(smiles: list[str], corpus_canonical: frozenset[str],
         out[f"unique_{k // 1000}k"] = unique_at(valid, k)
     distinct = set(valid)
     out["novelty"] = len(distinct - corpus_canonical) / len(distinct) if distinct else 0.0
-    out["intdiv"] = internal_diversity(valid)
-    out["scaffold_share"] = scaffold_share(valid)
+    out["intdiv"] = _internal_diversity(mols)
+    out["scaffold_share"] = _scaffold_share(mols)
     out["fcd"] = fcd(valid[:fcd_n], corpus_reference) if corpus_reference else None
     out["fcd_n"] = min(fcd_n, len(valid)) if corpus_reference else 0
-    out.update(_distribution(sa_scores(valid), "sa"))
-    out.update(_distribution(qed_scores(valid), "qed"))
+    out.update(_distribution(_sa_scores(mols), "sa"))
+    out.update(_distribution(_qed_scores(mols), "qed"))
     return out

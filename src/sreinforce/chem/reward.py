@@ -17,14 +17,21 @@ def logp_reward(predict: Callable[[list[str]], np.ndarray], config: ReleaseConfi
     from sreinforce.chem.molecules import is_valid
 
     def reward(smiles: list[str]) -> np.ndarray:
-        r = np.full(len(smiles), config.reward_invalid)
         valid = [i for i, s in enumerate(smiles) if in_alphabet(s) and is_valid(s)]
-        if valid:
-            logp = predict([smiles[i] for i in valid])
-            inside = (logp > config.logp_low) & (logp < config.logp_high)
-            r[valid] = np.where(inside, config.reward_in, config.reward_out)
-        return r
+        logp = predict([smiles[i] for i in valid]) if valid else np.zeros(0)
+        return logp_payout(len(smiles), valid, logp, config)
     return reward
+
+
+def logp_payout(n: int, valid: list[int], logp: np.ndarray, config: ReleaseConfig
+                ) -> np.ndarray:
+    """`logp_reward`'s rewards of ``n`` molecules from the indices of the valid ones and their
+    predicted logP (for a caller that has both already)."""
+    r = np.full(n, config.reward_invalid)
+    if valid:
+        inside = (logp > config.logp_low) & (logp < config.logp_high)
+        r[valid] = np.where(inside, config.reward_in, config.reward_out)
+    return r
 
 
 class RepeatLimited:

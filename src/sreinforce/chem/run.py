@@ -12,7 +12,7 @@ import torch
 
 from sreinforce.chem.config import ReleaseConfig, config_dict
 from sreinforce.chem.generator import StackGRU
-from sreinforce.chem.reward import logp_reward
+from sreinforce.chem.reward import logp_payout, logp_reward
 from sreinforce.chem.train import finetune, finished_smiles, nn_sample
 from sreinforce.chem.vocab import in_alphabet
 from sreinforce.errors import UserError
@@ -25,8 +25,11 @@ def _sample_smiles(model: StackGRU, n: int, gen: torch.Generator) -> list[str]:
 
 
 def run(config: ReleaseConfig, out: Path, generator: str | None = None,
-        compare: str | None = None, log: Callable[[str], None] = print) -> dict[str, Any]:
-    """``sreinforce chem train``: fine-tune, evaluate before/after, write the run directory."""
+        compare: str | None = None, log: Callable[[str], None] = print,
+        eval_cache: str | Path | None = None) -> dict[str, Any]:
+    """``sreinforce chem train``: fine-tune, evaluate before/after, write the run directory.
+    ``eval_cache``: a directory that keeps the before evaluation for runs that share it
+    (`chem.eval_cache`); the run's files are the same with or without it."""
     from sreinforce.chem import weights
     from sreinforce.chem.evaluate import corpus_stats, describe
     from sreinforce.chem.metrics import benchmark
@@ -57,13 +60,30 @@ def run(config: ReleaseConfig, out: Path, generator: str | None = None,
     def metrics(smiles: list[str], full: bool = True) -> tuple[dict[str, float], list[dict]]:
         m, rows = describe(smiles, predictor.predict, corpus_canon, config.logp_low,
                            config.logp_high)
-        m["mean_reward"] = float(reward_fn(smiles).mean())
+        # reward_fn(smiles) without parsing and predicting again: describe's rows hold both
+        valid = [i for i, r in enumerate(rows) if r["valid"]]
+        logp = np.array([rows[i]["predicted_logp"] for i in valid], dtype=np.float64)
+        m["mean_reward"] = float(logp_payout(len(rows), valid, logp, config).mean())
         if full:
             m.update(benchmark(smiles, corpus_canon, reference, config.fcd_n))
         return m, rows
 
     t0 = time.time()
-    before, before_rows = metrics(_sample_smiles(model, config.eval_n, eval_gen))
+    cached = None
+    if eval_cache is not None:
+        from sreinforce.chem import eval_cache as cache
+
+        entry = cache.key(config, weights.generator_path(generator),
+                          weights.predictor_path(config.predictor), corpus)
+        cached = cache.load(eval_cache, entry)
+    if cached is not None:
+        before, before_rows, state = cached
+        eval_gen.set_state(state)
+        log(f"before: read from the eval cache {eval_cache} ({entry})")
+    else:
+        before, before_rows = metrics(_sample_smiles(model, config.eval_n, eval_gen))
+        if eval_cache is not None:
+            cache.store(eval_cache, entry, before, before_rows, eval_gen.get_state())
     log(f"before: valid {before['validity']:.1%}, in range (RDKit) {before['in_range_rdkit']:.1%}")
 
     def monitor(m: StackGRU, it: int) -> dict[str, float]:

@@ -11,9 +11,17 @@ from sreinforce.errors import UserError
 DATA = Path(__file__).parent / "data"
 
 
+def generator_path(path: str | Path | None = None) -> Path:
+    return Path(path) if path else DATA / "generator.pt"
+
+
+def predictor_path(labels: str = "crippen", path: str | Path | None = None) -> Path:
+    return Path(path) if path else DATA / f"predictor-{labels}.pt"
+
+
 def generator(path: str | Path | None = None):
     """(StackGRU, meta) from ``path`` or the shipped ``generator.pt``."""
-    p = Path(path) if path else DATA / "generator.pt"
+    p = generator_path(path)
     if not p.is_file():
         raise UserError(f"generator weights not found: {p} (run 'sreinforce chem pretrain')")
     return _generator.load(p)
@@ -21,7 +29,7 @@ def generator(path: str | Path | None = None):
 
 def predictor(labels: str = "crippen", path: str | Path | None = None):
     """(LogPPredictor, meta) trained on 'crippen' or 'experimental' labels."""
-    p = Path(path) if path else DATA / f"predictor-{labels}.pt"
+    p = predictor_path(labels, path)
     if not p.is_file():
         raise UserError(f"predictor weights not found: {p} (run 'sreinforce chem pretrain')")
     return _predictor.load(p)
