@@ -3,10 +3,12 @@ the corpus reference row.
 
     PYTHONPATH=src python results/release/collect.py [SEEDS [OUT]]
 
-SEEDS (default results/release/masked-ro0, the masked recipe's grid of the thirteenth session)
-holds the runs, named KIND-ALGO-SEED with KIND recipe, defaults or a probe name, and wall.txt;
-OUT (default results/release) gets summary.json, tables.md and in_range_{recipe,defaults}.png.
-The earlier grids: ``collect.py results/release/masked-rerun results/release/masked-rerun``
+SEEDS (default results/release/masked-b100, the masked recipe's grid of the fourteenth
+session) holds the runs, named KIND-ALGO-SEED with KIND recipe, defaults or a probe name, and
+wall.txt; OUT (default results/release) gets summary.json, tables.md and
+in_range_{recipe,defaults}.png. The earlier grids: ``collect.py results/release/masked-ro0
+results/release/masked-ro0`` (reward_out 0 with 80 molecules a step, thirteenth session),
+``collect.py results/release/masked-rerun results/release/masked-rerun``
 (the masked recipe with reward_out 1, twelfth session), ``collect.py results/release/masked
 results/release/masked`` (the masked recipe's first grid, eleventh session) and
 ``collect.py results/release/seeds results/release/seeds`` (the unmasked recipe).
@@ -25,7 +27,7 @@ from sreinforce.chem.vocab import load_corpus
 from sreinforce.runio import read_csv, read_json
 
 R = Path("results/release")
-SEEDS = Path(sys.argv[1]) if len(sys.argv) > 1 else R / "masked-ro0"
+SEEDS = Path(sys.argv[1]) if len(sys.argv) > 1 else R / "masked-b100"
 OUT = Path(sys.argv[2]) if len(sys.argv) > 2 else R
 KEYS = ("validity", "unique_1k", "unique_10k", "novelty", "intdiv", "scaffold_share", "fcd",
         "in_range_rdkit", "in_range_predictor", "sa_mean", "qed_mean", "heavy_atoms_mean")
