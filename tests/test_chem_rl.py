@@ -199,6 +199,56 @@ def test_eval_cache_gives_the_same_run_and_keys_on_what_the_evaluation_reads(tmp
         run(config, tmp_path / "bad", log=logs.append, eval_cache=tmp_path / "cache")
 
 
+def test_release_run_goes_on_from_its_s_release_twins_shared_iterations(tmp_path):
+    """With --eval-cache an S-ReLeaSE run stores its training state after the iterations a
+    ReLeaSE run of the same config shares with it (before the first formula-sampled step);
+    the ReLeaSE run goes on from there and writes what a run without the cache writes."""
+    import csv
+    import json
+
+    from sreinforce.chem import eval_cache
+    from sreinforce.chem.run import run
+    from sreinforce.chem.train import shared_iterations
+
+    config = ReleaseConfig(n_iterations=4, n_policy=2, n_policy_replay=4, n_to_generate=8,
+                           eval_n=24, fcd_n=6, max_tries=2, sr_start=1, sr_every=2, is_start=3,
+                           repeat_limit=1, anchor_coef=0.5, anchor_batch=2, anchor_draw=4,
+                           kl_coef=0.1, sr_population=20, sr_generations=2, formula_n=10)
+    assert shared_iterations(config) == 3  # the first formula-sampled step is iteration 4
+    assert shared_iterations(dataclasses.replace(config, is_start=9)) == 4  # none: all shared
+    logs: list[str] = []
+    cache = tmp_path / "cache"
+    run(dataclasses.replace(config, algo="s-release"), tmp_path / "s", log=logs.append,
+        eval_cache=cache)
+    assert len(list(cache.glob("*.shared.pt"))) == 1
+    run(config, tmp_path / "hit", log=logs.append, eval_cache=cache)
+    assert sum("iterations 1-3: read from the eval cache" in line for line in logs) == 1
+    run(config, tmp_path / "plain", log=logs.append)
+
+    def files(name):
+        summary = json.loads((tmp_path / name / "summary.json").read_text())
+        with open(tmp_path / name / "iterations.csv") as f:
+            rows = [{k: v for k, v in r.items() if not k.endswith("seconds")}
+                    for r in csv.DictReader(f)]
+        return ({k: v for k, v in summary.items() if not k.endswith("_seconds")}, rows,
+                (tmp_path / name / "samples_after.csv").read_bytes())
+
+    hit, plain = files("hit"), files("plain")
+    assert len(plain[1]) == 4 and plain[0]["repeat_penalised"] >= 0
+    assert hit == plain
+    s_rows = files("s")[1]  # the twins agree through iteration 3 and part after it
+    assert s_rows[:3] == plain[1][:3] and s_rows[3] != plain[1][3]
+    name = next(cache.glob("*.shared.pt")).name.split(".")[0]
+    before = next(p for p in cache.glob("*.json")).stem
+    assert eval_cache.shared_key(config, before) == name
+    assert eval_cache.shared_key(dataclasses.replace(config, sr_generations=9, final_fits=2),
+                                 before) == name
+    assert eval_cache.shared_key(dataclasses.replace(config, lr=1e-3), before) != name
+    (cache / f"{name}.shared.pt").write_bytes(b"torn")
+    with pytest.raises(UserError, match="delete it"):
+        run(config, tmp_path / "bad", log=logs.append, eval_cache=cache)
+
+
 def test_kl_penalty_is_zero_at_the_prior_and_pulls_back_to_it():
     import copy
 
@@ -395,6 +445,41 @@ def test_final_combine_swaps_in_a_formula_only_when_the_score_rises(monkeypatch)
     assert c["passes"] == 2 or not any(s["pass"] == c["passes"] for s in c["swaps"])
     plain = final_fits(model, dataclasses.replace(config, final_combine=False))[2]
     assert plain["combine"] is None and plain["candidates_score"] == record["candidates_score"]
+
+
+def test_formula_cache_draws_the_same_molecules_with_fewer_evaluations():
+    """A FormulaCache shared by formula sets that differ in one formula (the final combine's
+    trials) gives each set the draws and log-probabilities it gets without one, and evaluates
+    a formula only on states no earlier set asked it about."""
+    from sreinforce.chem.state import feature_names
+    from sreinforce.chem.symbolic_policy import FormulaCache
+
+    names = feature_names("grammar")
+    rng = np.random.default_rng(0)
+
+    def formula():
+        a, b, c = rng.normal(size=3)
+        i, j = rng.choice(names, size=2)
+        # protected log and div: some states give -inf / NaN, which the policy clips
+        return Expression.parse(f"{a:.3f} + {b:.3f} * cos({c:.3f} * {i}) + log({j}) / {i}",
+                                names)
+
+    base = [formula() for _ in range(N_TOKENS)]
+    others = [[formula() for _ in range(N_TOKENS)] for _ in range(2)]
+    cache, plain_evals = FormulaCache(), 0
+    for k in range(0, N_TOKENS, 4):
+        for other in others:
+            trial = base[:k] + [other[k]] + base[k + 1:]
+            policy = SymbolicTokenPolicy(trial, "grammar", grammar=True)
+            seqs, logps = policy.sample(30, 25, np.random.default_rng(7))
+            seqs_c, logps_c = policy.sample(30, 25, np.random.default_rng(7), cache)
+            assert all(np.array_equal(a, b) for a, b in zip(seqs, seqs_c, strict=True))
+            assert all(np.array_equal(a, b) for a, b in zip(logps, logps_c, strict=True))
+            plain_evals += N_TOKENS * sum(len(lp) for lp in logps)
+    assert cache.evaluations < 0.4 * plain_evals  # 27% here
+    fingerprint = [Expression(Const(0.0), feature_names("fingerprint"))] * N_TOKENS
+    with pytest.raises(ValueError, match="holds 'grammar' states with the grammar mask"):
+        SymbolicTokenPolicy(fingerprint).sample(2, 5, np.random.default_rng(0), cache)
 
 
 def test_final_dagger_adds_the_formulas_own_states_labelled_by_the_network():

@@ -33,6 +33,16 @@ class PriorAnchor:
         self.drawn = 0
         self._pool: list[np.ndarray] = []
 
+    def state(self) -> dict:
+        """Where the stream stands, as plain data (`set_state` restores it)."""
+        return {"gen": self.gen.get_state(), "used": sorted(self.used), "drawn": self.drawn,
+                "pool": [s.tolist() for s in self._pool]}
+
+    def set_state(self, state: dict) -> None:
+        self.gen.set_state(state["gen"])
+        self.used, self.drawn = set(state["used"]), state["drawn"]
+        self._pool = [np.array(s, dtype=np.int64) for s in state["pool"]]
+
     def draw(self) -> list[np.ndarray]:
         """Up to ``anchor_batch`` new in-range molecules of the next ``anchor_draw`` prior
         samples. The prior samples ``CHUNK`` steps' draws in one batch (the same molecules

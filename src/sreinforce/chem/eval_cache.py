@@ -13,8 +13,18 @@ SHA-256 digest of everything the evaluation depends on:
 
 An entry holds the metrics, the per-molecule rows and the state of the evaluation's random
 generator after sampling (the run's monitor draws on from it), so a run that reads the cache
-writes the same bytes as one that computes the evaluation. Files are written to a temporary
-name and renamed, so concurrent runs never read half an entry.
+writes the same bytes as one that computes the evaluation.
+
+The cache also keeps the fine-tuning a ReLeaSE run shares with the S-ReLeaSE run of the same
+config: the iterations before S-ReLeaSE's first formula-sampled step (`train.shared_iterations`,
+14 of 50 with the defaults) are the same numbers in both, since the fits before it only read
+the batches. The S-ReLeaSE run stores its training state after them (``<key>.shared.pt``:
+weights, optimiser, every random stream, the reward memories and anchor stream, the rows so
+far; tensors and plain data, read with ``torch.load(weights_only=True)``), named by a digest
+of the before evaluation's key, every config field that the ReLeaSE loop reads and the shared
+count; a ReLeaSE run that finds it goes on from there. Either run may go first: a ReLeaSE run
+that finds no entry computes every iteration. Files are written to a temporary name and
+renamed, so concurrent runs never read half an entry.
 """
 
 from __future__ import annotations
@@ -34,6 +44,16 @@ from sreinforce.errors import UserError
 
 FIELDS = ("seed", "eval_n", "grammar_mask", "fcd_n", "logp_low", "logp_high", "reward_in",
           "reward_out", "reward_invalid", "predictor")
+
+
+#: Fields only S-ReLeaSE reads (its formulas, fits and IS steps), left out of the shared key.
+S_RELEASE_ONLY = ("algo", "formula_n", "is_clip", "state", "sr_backend", "sr_polish",
+                  "sr_population", "sr_generations", "sr_tournament", "sr_p_crossover",
+                  "sr_p_subtree", "sr_p_hoist", "sr_p_point", "sr_parsimony", "sr_functions",
+                  "sr_max_length", "sr_start", "sr_every", "is_start", "sr_sync", "sr_bounds",
+                  "sr_molecules", "sr_masked_targets", "final_fits", "final_fit_generations",
+                  "final_fit_molecules", "final_dagger", "final_dagger_molecules",
+                  "final_combine", "final_combine_passes")
 
 
 def _file_digest(path: Path) -> str:
@@ -98,5 +118,36 @@ def store(root: str | Path, name: str, metrics: dict[str, Any], rows: list[dict]
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     tmp.write_text(json.dumps({"metrics": metrics, "rows": rows,
                                "rng_state": base64.b64encode(state.numpy().tobytes()).decode()}))
+    os.replace(tmp, path)
+    return path
+
+
+def shared_key(config: ReleaseConfig, before_key: str) -> str:
+    """The shared fine-tuning entry's name (module docstring)."""
+    from sreinforce.chem.config import config_dict
+    from sreinforce.chem.train import shared_iterations
+
+    fields = {k: v for k, v in config_dict(config).items() if k not in S_RELEASE_ONLY}
+    parts = {"before": before_key, "fields": fields, "shared": shared_iterations(config)}
+    return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()
+                          ).hexdigest()[:32]
+
+
+def load_shared(root: str | Path, name: str) -> dict[str, Any] | None:
+    """The training state of shared entry ``name``, or None when absent."""
+    path = _directory(root) / f"{name}.shared.pt"
+    if not path.is_file():
+        return None
+    try:
+        return torch.load(path, weights_only=True)
+    except Exception as e:  # a torn or foreign file: torch raises several kinds
+        raise UserError(f"eval cache entry {path} is unreadable ({e}); delete it") from e
+
+
+def store_shared(root: str | Path, name: str, state: dict[str, Any]) -> Path:
+    """Write shared entry ``name`` atomically; returns its path."""
+    path = _directory(root) / f"{name}.shared.pt"
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    torch.save(state, tmp)
     os.replace(tmp, path)
     return path

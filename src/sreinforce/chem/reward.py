@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -51,8 +52,24 @@ class RepeatLimited:
         self.counts: dict[str, int] = {}
         self.scaffolds: dict[str, int] = {}
         self.index_fps: list = []
+        self.index_smiles: list[str] = []
         self.index_counts: list[int] = []
         self.penalised = 0
+
+    def state(self) -> dict[str, Any]:
+        """The memories as plain data (`set_state` restores them; the fingerprints are
+        rebuilt from their molecules)."""
+        return {"counts": dict(self.counts), "scaffolds": dict(self.scaffolds),
+                "index_smiles": list(self.index_smiles),
+                "index_counts": list(self.index_counts), "penalised": self.penalised}
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        from sreinforce.chem.molecules import bit_fingerprint
+
+        self.counts, self.scaffolds = dict(state["counts"]), dict(state["scaffolds"])
+        self.index_smiles = list(state["index_smiles"])
+        self.index_fps = [bit_fingerprint(s) for s in self.index_smiles]
+        self.index_counts, self.penalised = list(state["index_counts"]), state["penalised"]
 
     def _similar_bucket(self, smiles: str) -> int:
         """Count of the similarity bucket ``smiles`` joins, itself included."""
@@ -69,6 +86,7 @@ class RepeatLimited:
                 return self.index_counts[hit]
         if fp is not None:
             self.index_fps.append(fp)
+            self.index_smiles.append(smiles)
             self.index_counts.append(1)
         return 1
 

@@ -24,12 +24,25 @@ def _sample_smiles(model: StackGRU, n: int, gen: torch.Generator) -> list[str]:
     return [finished_smiles(s) for s in seqs]
 
 
+def _changed_shares(smiles: list[str], design: str) -> list[float]:
+    """Per molecule, the share of its tokens after which the formulas' state changes. The
+    grammar designs count the prefix's length, so there every token changes the state and
+    each share is 1 without building the states (which parses every prefix)."""
+    from sreinforce.chem.state import prefix_states
+
+    if design != "fingerprint":
+        return [1.0 for s in smiles if s]
+    return [float(np.any(st[1:] != st[:-1], axis=1).mean())
+            for st in (prefix_states(s, design) for s in smiles)]
+
+
 def run(config: ReleaseConfig, out: Path, generator: str | None = None,
         compare: str | None = None, log: Callable[[str], None] = print,
         eval_cache: str | Path | None = None) -> dict[str, Any]:
     """``sreinforce chem train``: fine-tune, evaluate before/after, write the run directory.
-    ``eval_cache``: a directory that keeps the before evaluation for runs that share it
-    (`chem.eval_cache`); the run's files are the same with or without it."""
+    ``eval_cache``: a directory that keeps the before evaluation for runs that share it,
+    and the iterations a ReLeaSE run shares with its S-ReLeaSE twin (`chem.eval_cache`);
+    the run's files are the same with or without it, clocks aside."""
     from sreinforce.chem import weights
     from sreinforce.chem.evaluate import corpus_stats, describe
     from sreinforce.chem.metrics import benchmark
@@ -99,14 +112,24 @@ def run(config: ReleaseConfig, out: Path, generator: str | None = None,
                 "monitor_in_range": float(inside.mean()) if len(logp) else 0.0,
                 "monitor_logp_mean": float(logp.mean()) if len(logp) else None}
 
-    result = finetune(model, reward_fn, config, monitor=monitor, log=log, out=out)
+    resume, on_shared = None, None
+    if eval_cache is not None:  # a ReLeaSE run starts where its S-ReLeaSE twin's path forks
+        shared = cache.shared_key(config, entry)
+        if config.algo == "release":
+            resume = cache.load_shared(eval_cache, shared)
+        if resume is not None:
+            eval_gen.set_state(resume.pop("eval_gen"))
+            log(f"iterations 1-{resume['iteration']}: read from the eval cache {eval_cache} "
+                f"({shared})")
+        elif config.algo == "s-release":
+            def on_shared(state: dict[str, Any]) -> None:
+                cache.store_shared(eval_cache, shared, {**state, "eval_gen": eval_gen.get_state()})
+
+    result = finetune(model, reward_fn, config, monitor=monitor, log=log, out=out,
+                      resume=resume, on_shared=on_shared)
     after, after_rows = metrics(_sample_smiles(model, config.eval_n, eval_gen))
     log(f"after: valid {after['validity']:.1%}, in range (RDKit) {after['in_range_rdkit']:.1%}")
-    from sreinforce.chem.state import prefix_states
-
-    changed = [np.any(st[1:] != st[:-1], axis=1).mean()
-               for st in (prefix_states(r["smiles"], config.state)
-                          for r in after_rows if r["valid"])]
+    changed = _changed_shares([r["smiles"] for r in after_rows if r["valid"]], config.state)
     summary: dict[str, Any] = {
         "algo": config.algo, "predictor": config.predictor,
         "predictor_held_r2": pred_meta.get("held_r2"),

@@ -260,10 +260,37 @@ def generator_lr_opt(model: StackGRU, config: ReleaseConfig) -> torch.optim.Opti
     return torch.optim.Adam(model.parameters(), lr=config.lr)
 
 
+def shared_iterations(config: ReleaseConfig) -> int:
+    """The iterations a ReLeaSE and an S-ReLeaSE run of one config share bit for bit: those
+    before S-ReLeaSE's first formula-sampled step (its fits before then only read the
+    batches), all of them when the schedule samples from no formula."""
+    schedule = Schedule(fit_start=config.sr_start, every=config.sr_every,
+                        sample_start=config.is_start)
+    first = next(iter(schedule.formula_samples(config.n_iterations)), None)
+    return config.n_iterations if first is None else first - 1
+
+
+def _iteration_line(row: dict[str, Any]) -> str:
+    return (f"iteration {row['iteration']}: policy reward {row['policy_reward']:.2f}"
+            + (f", monitor reward {row['monitor_reward']:.2f}, valid "
+               f"{row['monitor_valid']:.1%}, in range {row['monitor_in_range']:.1%}, "
+               f"unique {row['monitor_unique']:.1%}"
+               if "monitor_reward" in row else "")
+            + (f", capped {row['capped']}" if row["capped"] else "")
+            + (f", IS ratio mean {row['is_ratio_mean']:.3g}" if row["is_steps"] else ""))
+
+
 def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
              monitor: Callable[[StackGRU, int], dict[str, float]] | None = None,
-             log: Callable[[str], None] = print, out: Path | None = None) -> dict[str, Any]:
-    """The ReLeaSE loop (Algorithm 1's schedule for S-ReLeaSE); returns curves and formulas."""
+             log: Callable[[str], None] = print, out: Path | None = None,
+             resume: dict[str, Any] | None = None,
+             on_shared: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
+    """The ReLeaSE loop (Algorithm 1's schedule for S-ReLeaSE); returns curves and formulas.
+
+    ``on_shared`` receives the training state after the `shared_iterations` (plain data:
+    weights, optimiser, random streams, reward memories, anchor stream, the rows so far);
+    a ReLeaSE run given it as ``resume`` goes on from there with the numbers it would have
+    computed (``chem train --eval-cache``)."""
     config.validate()
     torch.manual_seed(config.seed)
     gen = torch.Generator().manual_seed(config.seed)
@@ -287,8 +314,28 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
                                                    else ())
     columns = ITERATION_COLUMNS + extra
     csv = CsvLog(out / "iterations.csv", columns) if out else None
+    shared = shared_iterations(config)
+    first = 1
+    if resume is not None:
+        if s_release or resume["iteration"] != shared:
+            raise ValueError("only a ReLeaSE run resumes, after the shared iterations")
+        model.load_state_dict(resume["model"])
+        opt.load_state_dict(resume["optimizer"])
+        torch.set_rng_state(resume["torch"])
+        gen.set_state(resume["gen"])
+        np_rng.bit_generator.state = resume["np_rng"]
+        if isinstance(policy_reward_fn, RepeatLimited):
+            policy_reward_fn.set_state(resume["reward"])
+        if anchor:
+            anchor.set_state(resume["anchor"])
+        rows = [dict(r) for r in resume["rows"]]
+        for row in rows:
+            if csv:
+                csv.write(row)
+            log(_iteration_line(row))
+        first = shared + 1
     try:
-        for it in range(1, config.n_iterations + 1):
+        for it in range(first, config.n_iterations + 1):
             t0 = time.time()
             if s_release:
                 dist.install_due(it)  # the formulas fitted at it - sr_every
@@ -344,13 +391,17 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
             rows.append(row)
             if csv:
                 csv.write(row)
-            log(f"iteration {it}: policy reward {row['policy_reward']:.2f}"
-                + (f", monitor reward {row['monitor_reward']:.2f}, valid "
-                   f"{row['monitor_valid']:.1%}, in range {row['monitor_in_range']:.1%}, "
-                   f"unique {row['monitor_unique']:.1%}"
-                   if "monitor_reward" in row else "")
-                + (f", capped {capped}" if capped else "")
-                + (f", IS ratio mean {is_stats['is_ratio_mean']:.3g}" if is_stats else ""))
+            log(_iteration_line(row))
+            if on_shared is not None and it == shared:
+                on_shared({
+                    "iteration": it, "model": model.state_dict(),
+                    "optimizer": opt.state_dict(), "torch": torch.get_rng_state(),
+                    "gen": gen.get_state(), "np_rng": np_rng.bit_generator.state,
+                    "reward": (policy_reward_fn.state()
+                               if isinstance(policy_reward_fn, RepeatLimited) else None),
+                    "anchor": anchor.state() if anchor else None,
+                    # what a ReLeaSE run records (S-ReLeaSE waits for fits)
+                    "rows": [{**r, "sr_wait_seconds": 0.0} for r in rows]})
     finally:
         if dist:
             dist.finish()  # every pending fit, in order: the last one is the final pi_sym
