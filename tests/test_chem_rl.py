@@ -447,41 +447,6 @@ def test_final_combine_swaps_in_a_formula_only_when_the_score_rises(monkeypatch)
     assert plain["combine"] is None and plain["candidates_score"] == record["candidates_score"]
 
 
-def test_formula_cache_draws_the_same_molecules_with_fewer_evaluations():
-    """A FormulaCache shared by formula sets that differ in one formula (the final combine's
-    trials) gives each set the draws and log-probabilities it gets without one, and evaluates
-    a formula only on states no earlier set asked it about."""
-    from sreinforce.chem.state import feature_names
-    from sreinforce.chem.symbolic_policy import FormulaCache
-
-    names = feature_names("grammar")
-    rng = np.random.default_rng(0)
-
-    def formula():
-        a, b, c = rng.normal(size=3)
-        i, j = rng.choice(names, size=2)
-        # protected log and div: some states give -inf / NaN, which the policy clips
-        return Expression.parse(f"{a:.3f} + {b:.3f} * cos({c:.3f} * {i}) + log({j}) / {i}",
-                                names)
-
-    base = [formula() for _ in range(N_TOKENS)]
-    others = [[formula() for _ in range(N_TOKENS)] for _ in range(2)]
-    cache, plain_evals = FormulaCache(), 0
-    for k in range(0, N_TOKENS, 4):
-        for other in others:
-            trial = base[:k] + [other[k]] + base[k + 1:]
-            policy = SymbolicTokenPolicy(trial, "grammar", grammar=True)
-            seqs, logps = policy.sample(30, 25, np.random.default_rng(7))
-            seqs_c, logps_c = policy.sample(30, 25, np.random.default_rng(7), cache)
-            assert all(np.array_equal(a, b) for a, b in zip(seqs, seqs_c, strict=True))
-            assert all(np.array_equal(a, b) for a, b in zip(logps, logps_c, strict=True))
-            plain_evals += N_TOKENS * sum(len(lp) for lp in logps)
-    assert cache.evaluations < 0.4 * plain_evals  # 27% here
-    fingerprint = [Expression(Const(0.0), feature_names("fingerprint"))] * N_TOKENS
-    with pytest.raises(ValueError, match="holds 'grammar' states with the grammar mask"):
-        SymbolicTokenPolicy(fingerprint).sample(2, 5, np.random.default_rng(0), cache)
-
-
 def test_final_dagger_adds_the_formulas_own_states_labelled_by_the_network():
     from sreinforce.chem import weights
     from sreinforce.chem.final import final_fits

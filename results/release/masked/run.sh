@@ -6,8 +6,9 @@
 # S-ReLeaSE with --final-fits 3. Longest runs first, so the two slots end together.
 # RECIPE_EXTRA: flags added to the recipe's (empty for masked/ and masked-rerun/).
 # The runs keep their before evaluations in $O/eval-cache (chem train --eval-cache): a seed's
-# ReLeaSE run reads the one its S-ReLeaSE run made, with the same files as computing it; the
-# grids before masked-b100/ computed every one.
+# ReLeaSE run reads the one its S-ReLeaSE run made, and from the fifteenth session on also the
+# fine-tuning's first 14 iterations, which the two share; the same files as computing them,
+# clocks aside. The grids before masked-b100/ computed every one.
 O=${O:-results/release/masked}
 T="--baseline mean --max-tries 1 --gamma 1 --kl-coef 0.6 --repeat-limit 2 --lr 2e-3 --anneal-lr --grammar-mask --anchor-coef 0.5 --n-policy-replay 80 $RECIPE_EXTRA"
 SR=${SR:-sreinforce}

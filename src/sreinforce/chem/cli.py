@@ -181,8 +181,10 @@ def add_commands(sub) -> None:
                    help="run directory of the other algo: plot both reward curves")
     p.add_argument("--eval-cache", default=None, metavar="DIR",
                    help="keep the before evaluation in DIR and read it from there when a run "
-                        "with the same seed, generator, mask and evaluation settings made it "
-                        "(a grid's ReLeaSE and S-ReLeaSE runs share it; same files either way)")
+                        "with the same seed, generator, mask and evaluation settings made it; "
+                        "an S-ReLeaSE run also keeps the iterations before its first formula "
+                        "step, where a ReLeaSE run of the same config goes on from (same "
+                        "files either way)")
     p.add_argument("--n-iterations", type=int, default=50)
     p.add_argument("--n-policy", type=int, default=15)
     p.add_argument("--n-policy-replay", type=int, default=10)
