@@ -447,6 +447,78 @@ def test_final_combine_swaps_in_a_formula_only_when_the_score_rises(monkeypatch)
     assert plain["combine"] is None and plain["candidates_score"] == record["candidates_score"]
 
 
+def test_formula_cache_draws_the_same_molecules_with_fewer_evaluations():
+    """A FormulaCache shared by formula sets that differ in one formula (the final combine's
+    trials) gives each set the draws and log-probabilities it gets without one, and evaluates
+    a formula only on states no earlier set asked it about."""
+    from sreinforce.chem.state import feature_names
+    from sreinforce.chem.symbolic_policy import FormulaCache
+
+    names = feature_names("grammar")
+    rng = np.random.default_rng(0)
+
+    def formula():
+        a, b, c = rng.normal(size=3)
+        i, j = rng.choice(names, size=2)
+        # protected log and div: some states give -inf / NaN, which the policy clips
+        return Expression.parse(f"{a:.3f} + {b:.3f} * cos({c:.3f} * {i}) + log({j}) / {i}",
+                                names)
+
+    base = [formula() for _ in range(N_TOKENS)]
+    others = [[formula() for _ in range(N_TOKENS)] for _ in range(2)]
+    cache, plain_evals = FormulaCache(), 0
+    for k in range(0, N_TOKENS, 4):
+        for other in others:
+            trial = base[:k] + [other[k]] + base[k + 1:]
+            policy = SymbolicTokenPolicy(trial, "grammar", grammar=True)
+            seqs, logps = policy.sample(30, 25, np.random.default_rng(7))
+            seqs_c, logps_c = policy.sample(30, 25, np.random.default_rng(7), cache)
+            assert all(np.array_equal(a, b) for a, b in zip(seqs, seqs_c, strict=True))
+            assert all(np.array_equal(a, b) for a, b in zip(logps, logps_c, strict=True))
+            plain_evals += N_TOKENS * sum(len(lp) for lp in logps)
+    assert cache.evaluations < 0.4 * plain_evals  # 27% here
+    fingerprint = [Expression(Const(0.0), feature_names("fingerprint"))] * N_TOKENS
+    with pytest.raises(ValueError, match="holds 'grammar' states with the grammar mask"):
+        SymbolicTokenPolicy(fingerprint).sample(2, 5, np.random.default_rng(0), cache)
+
+
+def test_per_molecule_uniforms_keep_each_molecule_apart_from_the_others():
+    """With ``per_molecule`` molecule i draws at its own row of uniforms: a smaller sample
+    from the same seed holds the same first molecules, and a set that differs in one formula
+    writes most of the same molecules (the combine's common random numbers), which then come
+    from the cache without new evaluations."""
+    from sreinforce.chem.state import feature_names
+    from sreinforce.chem.symbolic_policy import FormulaCache
+
+    names = feature_names("grammar")
+    rng = np.random.default_rng(1)
+
+    def formula():
+        a, b = rng.normal(size=2)
+        return Expression.parse(f"{a:.3f} + {b:.3f} * cos({rng.choice(names)})", names)
+
+    base = [formula() for _ in range(N_TOKENS)]
+    policy = SymbolicTokenPolicy(base, "grammar", grammar=True)
+    few, _ = policy.sample(5, 25, np.random.default_rng(3), per_molecule=True)
+    many, _ = policy.sample(12, 25, np.random.default_rng(3), per_molecule=True)
+    assert all(np.array_equal(a, b) for a, b in zip(few, many[:5], strict=True))
+    shared_order, _ = policy.sample(12, 25, np.random.default_rng(3))
+    assert not all(np.array_equal(a, b) for a, b in zip(many, shared_order, strict=True))
+    cache = FormulaCache()
+    first, _ = policy.sample(40, 25, np.random.default_rng(3), cache, per_molecule=True)
+    plain, _ = policy.sample(40, 25, np.random.default_rng(3), per_molecule=True)
+    assert all(np.array_equal(a, b) for a, b in zip(first, plain, strict=True))
+    before = cache.evaluations
+    k = INDEX["C"]
+    nudged = Expression.parse(f"{base[k]} + 0.02", names)  # token C a little likelier
+    trial = SymbolicTokenPolicy(base[:k] + [nudged] + base[k + 1:], "grammar", grammar=True)
+    again, _ = trial.sample(40, 25, np.random.default_rng(3), cache, per_molecule=True)
+    same = sum(np.array_equal(a, b) for a, b in zip(first, again, strict=True))
+    assert 0 < same < 40  # some molecules change with the formula, not all
+    new_evals = cache.evaluations - before
+    assert new_evals < 0.5 * N_TOKENS * sum(len(s) - 1 for s in again)
+
+
 def test_final_dagger_adds_the_formulas_own_states_labelled_by_the_network():
     from sreinforce.chem import weights
     from sreinforce.chem.final import final_fits

@@ -242,3 +242,30 @@ def test_polish_option_does_not_lower_train_r2():
     polished = SymbolicRegressor(polish=True, **kw).fit(X, y)
     assert polished.score(X, y) >= plain.score(X, y) - 1e-12
     assert polished.get_params()["polish"] is True
+
+
+@pytest.mark.parametrize("semantics", ["protected", "dsp"])
+def test_compiled_evaluation_gives_the_tree_walks_bits(semantics):
+    """`Expression.evaluate` runs the tree compiled to closures, a constant beside a variable
+    of +, -, *, / passed as a float: bit for bit what walking the tree gives (NaN, inf, signed
+    zeros and division by a zero constant included), and a pickled copy evaluates alike."""
+    from sreinforce.symbolic.expression import _eval
+    from sreinforce.symbolic.functions import implementations
+
+    names = ["a", "b"]
+    texts = ["a + 2.5", "3.0 - b", "a * -0.0", "b / 0.0", "0.0 / a", "div(1.5, a - b)",
+             "cos(2.0) * a", "cos(a * 1e300) - 1e-320", "log(0.0) + sqrt(b) * 2.0",
+             "exp(a / 0.001) + min(a, 3.0)", "max(1.0, 2.0) + a", "inv(b * 0.5)", "4.0"]
+    X = np.array([[0.0, -0.0], [1.0, 2.0], [np.nan, 1.0], [np.inf, -np.inf], [-3.0, 1e-9],
+                  [1e308, 1e-308], [0.001, -0.001]])
+    for text in texts:
+        e = Expression.parse(text, names)
+        with np.errstate(all="ignore"):
+            want = np.broadcast_to(_eval(e.root, X, implementations(semantics)),
+                                   (len(X),)).astype(np.float64)
+        got = e.evaluate(X, semantics)
+        assert got.dtype == np.float64 and got.shape == (len(X),)
+        assert np.array_equal(got.view(np.int64), want.view(np.int64)), text
+        copy = pickle.loads(pickle.dumps(e))
+        assert copy == e and np.array_equal(copy.evaluate(X, semantics).view(np.int64),
+                                            want.view(np.int64))

@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections.abc import Callable
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -32,7 +33,7 @@ import torch
 from sreinforce.chem.config import ReleaseConfig
 from sreinforce.chem.generator import StackGRU
 from sreinforce.chem.molecules import is_valid
-from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy
+from sreinforce.chem.symbolic_policy import FormulaCache, SymbolicTokenPolicy
 from sreinforce.chem.train import finished_smiles, label_states, nn_sample, sr_data, target_bounds
 from sreinforce.distill import column, fit_one, sr_seed
 from sreinforce.symbolic.expression import Expression
@@ -45,16 +46,21 @@ _ROUND_OFFSET = 100
 """DAgger round r of candidate c is fit index 1000 + c + 100 r (c < 100)."""
 
 
-def _score(policy: SymbolicTokenPolicy, n: int, max_length: int,
-           rng: np.random.Generator) -> tuple[float, list[str], dict[str, float]]:
+_is_valid = lru_cache(maxsize=200_000)(is_valid)
+"""RDKit's verdict, kept: the combine's trials draw mostly molecules an earlier trial drew."""
+
+
+def _score(policy: SymbolicTokenPolicy, n: int, max_length: int, rng: np.random.Generator,
+           cache: FormulaCache | None = None, per_molecule: bool = False
+           ) -> tuple[float, list[str], dict[str, float]]:
     """(the selection score: the share of the ``n`` molecules that are valid and distinct,
     the SMILES, diagnostics: the share valid, the share cut at the length limit without
     ``>`` and the mean per-token -log pi_sym of the drawn tokens). Validity alone rewards a
     set that writes the same few small molecules (a combined set made 64.7% valid molecules
     of 5.7 heavy atoms, 33% of them unique: results/release/probes.md)."""
-    seqs, logps = policy.sample(n, max_length, rng)
+    seqs, logps = policy.sample(n, max_length, rng, cache, per_molecule)
     smiles = [finished_smiles(s) for s in seqs]
-    valid = [s for s in smiles if is_valid(s)]
+    valid = [s for s in smiles if _is_valid(s)]
     diag = {"valid": len(valid) / n, "cut": sum(not s for s in smiles) / n,
             "nll": float(np.mean(-np.concatenate(logps)))}
     return len(set(valid)) / n, smiles, diag
@@ -92,6 +98,7 @@ def final_fits(model: StackGRU, config: ReleaseConfig,
         raise RuntimeError("the fine-tuned generator sampled no valid molecule in 5,000 tries")
     X0, Y0, info = sr_data(model, valid[:n], np.ones(n), cfg)
     max_length = model.config.max_length
+    cache = FormulaCache()  # every set below samples through it: the same draws, faster
     candidates = []
     for c in range(config.final_fits):
         X, Y = X0, Y0
@@ -103,19 +110,19 @@ def final_fits(model: StackGRU, config: ReleaseConfig,
             X, Y = np.concatenate([X, Xd]), np.concatenate([Y, Yd])
             policy = _fit(X, Y, cfg, c, r)
         v, _, diag = _score(policy, FINAL_VAL_N, max_length,
-                            np.random.default_rng([config.seed, 18, c]))
+                            np.random.default_rng([config.seed, 18, c]), cache)
         candidates.append((v, policy, len(X), diag))
         log(f"final fit {c + 1} of {config.final_fits}: of {FINAL_VAL_N} formula-only "
             f"molecules {diag['valid']:.1%} valid, {v:.1%} valid and distinct, "
             f"{diag['cut']:.1%} cut at the length limit ({len(X)} states)")
     best = max(range(len(candidates)), key=lambda i: candidates[i][0])
     policy = candidates[best][1]
-    combine = _combine(policy, [c[1] for c in candidates], max_length, config, log) \
+    combine = _combine(policy, [c[1] for c in candidates], max_length, config, log, cache) \
         if config.final_combine and len(candidates) > 1 else None
     if combine is not None:
         policy = combine.pop("policy")
     _, smiles, _ = _score(policy, config.formula_n, max_length,
-                          np.random.default_rng([config.seed, 19]))
+                          np.random.default_rng([config.seed, 19]), cache)
     record = {"fits": config.final_fits, "generations": config.final_fit_generations,
               "molecules": n, "rows": info["rows"], "dagger": config.final_dagger,
               "dagger_molecules": config.final_dagger_molecules,
@@ -129,21 +136,26 @@ def final_fits(model: StackGRU, config: ReleaseConfig,
 
 
 def _combine(policy: SymbolicTokenPolicy, candidates: list[SymbolicTokenPolicy],
-             max_length: int, config: ReleaseConfig, log: Callable[[str], None]
-             ) -> dict[str, Any]:
+             max_length: int, config: ReleaseConfig, log: Callable[[str], None],
+             cache: FormulaCache | None = None) -> dict[str, Any]:
     """Greedy passes over the 45 tokens (``final_combine_passes``, stopping after a pass
     without a swap): token k's formula is taken from another candidate when the set then
     samples more valid and distinct molecules alone; from the second pass on, the kept
     candidate's own formula may come back. Every set is scored on
-    the same ``FINAL_VAL_N`` draws (rng ``[seed, 21]``: common random numbers, so a swap is
-    judged on the same uniforms as the set it would replace). The set keeps the kept
-    candidate's bounds: without DAgger rounds every candidate was fitted on the same data, so
-    their bounds are the same."""
+    the same ``FINAL_VAL_N`` molecules' uniforms (rng ``[seed, 21]``, one row of uniforms per
+    molecule: common random numbers, so a swap is judged on the same uniforms as the set it
+    would replace, molecule by molecule; `SymbolicTokenPolicy.sample`'s ``per_molecule``). The
+    set keeps the kept candidate's bounds: without DAgger rounds every candidate was fitted on
+    the same data, so their bounds are the same. The sets share a `FormulaCache`: a trial
+    evaluates only the formula it swaps in, and only on states no earlier set visited, and
+    as most of its molecules are those of the set it would replace, it visits few new ones."""
+    cache = cache if cache is not None else FormulaCache()
+
     def score(formulas: list[Expression]) -> float:
         trial = SymbolicTokenPolicy(formulas, policy.design, policy.bounds,
                                     grammar=policy.grammar)
         return _score(trial, FINAL_VAL_N, max_length,
-                      np.random.default_rng([config.seed, 21]))[0]
+                      np.random.default_rng([config.seed, 21]), cache, per_molecule=True)[0]
 
     formulas = list(policy.formulas)
     start = best = score(formulas)

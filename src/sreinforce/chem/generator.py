@@ -135,14 +135,16 @@ class StackGRU(nn.Module):
         return -self.token_logp(ids, mask).sum() / mask[:, 1:].sum()
 
     @torch.no_grad()
-    def sample(self, n: int, generator: torch.Generator | None = None, grammar: bool = False
-               ) -> tuple[np.ndarray, np.ndarray]:
+    def sample(self, n: int, generator: torch.Generator | None = None, grammar: bool = False,
+               with_legal: bool = False) -> tuple[np.ndarray, ...]:
         """``n`` sequences sampled in one batch: ids (n, T) starting with ``<`` and a mask.
 
         The mask covers ``<`` through the first ``>``; a row that never emits ``>`` is cut at
         ``max_length`` tokens (its SMILES is then treated as invalid by the callers). With
         ``grammar`` (or the model's ``grammar``), each draw is from the softmax over the tokens
-        `grammar.allowed_next` permits.
+        `grammar.allowed_next` permits. ``with_legal`` adds a third array, (n, T-1, 45): row t
+        is the mask the draw of token t+1 used (all True after a row ended, or without the
+        grammar mask): `legal_mask` of the batch without parsing it again (`train.policy_step`).
         """
         trackers = None
         if grammar or self.grammar:
@@ -152,8 +154,13 @@ class StackGRU(nn.Module):
         # Only the rows still running go through the network (``rows``: their indices, in
         # order); a finished row draws '>' with probability 1. The draw is over all n rows,
         # so the generator's stream, and each running row's numbers, are those of a loop
-        # that advances every row.
-        state = self.initial_state(n)
+        # that advances every row. The network steps blocks of at most SAMPLE_BLOCK rows (the
+        # running rows of each block of the batch, in order): a row's numbers do not depend
+        # on the rows beside it, and a block's state (4 MB) stays in cache where the whole
+        # batch's (41 MB for 10,000 rows) is written to fresh memory at every step: 10,000
+        # molecules take 37-40% less time (benchmarks/bench_chem_sample.py).
+        blocks = [(torch.arange(a, min(a + SAMPLE_BLOCK, n)), self.initial_state(
+            min(a + SAMPLE_BLOCK, n) - a)) for a in range(0, n, SAMPLE_BLOCK)]
         token = torch.full((n,), START_ID, dtype=torch.long)
         ids = [token]
         rows = torch.arange(n)
@@ -161,12 +168,16 @@ class StackGRU(nn.Module):
         masks = [alive.clone()]
         finished = torch.zeros(n, N_TOKENS)
         finished[:, END_ID] = 1.0
+        drawn_masks: list[tuple[torch.Tensor, np.ndarray]] = []
         for _ in range(self.config.max_length + 1):
-            logits, state = self.step(token[rows], state)
+            outs = [self.step(token[r], st) for r, st in blocks]
+            logits = outs[0][0] if len(outs) == 1 else torch.cat([o[0] for o in outs])
             if trackers is not None:
                 from sreinforce.chem.grammar import allowed_next
 
                 allowed = np.stack([allowed_next(trackers[i]) for i in rows.tolist()])
+                if with_legal:
+                    drawn_masks.append((rows, allowed))
                 logits = logits.masked_fill(~torch.from_numpy(allowed), float("-inf"))
             probs = finished.clone()
             probs[rows] = F.softmax(logits, dim=-1)
@@ -174,34 +185,54 @@ class StackGRU(nn.Module):
             token[~alive] = END_ID
             going = token[rows] != END_ID
             if trackers is not None:
+                drawn = token.tolist()
                 for i in rows[going].tolist():
-                    trackers[i].push(TOKENS[int(token[i])])
+                    trackers[i].push(TOKENS[drawn[i]])
             ids.append(token)
             masks.append(alive.clone())
             alive = alive & (token != END_ID)
             rows = rows[going]
-            state = (state[0][going], state[1][going])
+            kept = []
+            for (r, _), (_, (h, stack)) in zip(blocks, outs, strict=True):
+                g = token[r] != END_ID
+                if bool(g.any()):
+                    kept.append((r[g], (h[g], stack[g])))
+            blocks = kept
             if len(rows) == 0:
                 break
-        return torch.stack(ids, 1).numpy(), torch.stack(masks, 1).numpy()
+        ids_np, mask_np = torch.stack(ids, 1).numpy(), torch.stack(masks, 1).numpy()
+        if not with_legal:
+            return ids_np, mask_np
+        legal = np.ones((n, ids_np.shape[1] - 1, N_TOKENS), dtype=bool)
+        for t, (r, allowed) in enumerate(drawn_masks):
+            legal[r.numpy(), t] = allowed
+        return ids_np, mask_np, legal
 
+
+#: Rows the sampler's network steps at once (`StackGRU.sample`).
+SAMPLE_BLOCK = 1024
 
 #: The logit of a token the grammar mask forbids: finite, so that 0 * log 0 terms are 0.
 MASKED_LOGIT = -1e9
 
 
-def legal_mask(ids: torch.Tensor) -> torch.Tensor:
+def legal_mask(ids: torch.Tensor, known: list[np.ndarray | None] | None = None
+               ) -> torch.Tensor:
     """The grammar mask of a padded batch (B, T) of sequences, (B, T-1, 45): row t is
     `grammar.allowed_next` after ``ids[b, 1:t+1]`` through each sequence's end or first syntax
     error (`grammar.legal_next`), every token after it; the target token ``ids[b, t+1]`` is
     always allowed, so a sequence drawn without the mask (S-ReLeaSE's formula steps) keeps a
-    finite log-probability."""
+    finite log-probability. ``known[b]``, where given, is row b's masks through its end
+    (``>``), as the masked sampler drew it (`StackGRU.sample`'s ``with_legal``): the rows
+    legal_next would compute, not parsed again."""
     from sreinforce.chem.grammar import legal_next
 
     ids_np = ids.numpy()
     legal = np.ones((ids_np.shape[0], ids_np.shape[1] - 1, N_TOKENS), dtype=bool)
     for b, row in enumerate(ids_np):
-        ok, _ = legal_next(row)
+        ok = known[b] if known is not None and b < len(known) else None
+        if ok is None:
+            ok, _ = legal_next(row)
         legal[b, :len(ok)] = ok
     legal[np.arange(len(ids_np))[:, None], np.arange(ids_np.shape[1] - 1)[None, :],
           ids_np[:, 1:]] = True

@@ -77,3 +77,10 @@ def fingerprint_of(mol) -> np.ndarray:
 def _prefix_fp(prefix: str) -> bytes | None:
     mol = parse(prefix)
     return None if mol is None else np.packbits(fingerprint_of(mol).astype(np.uint8)).tobytes()
+
+
+@lru_cache(maxsize=200_000)
+def _prefix_parses(prefix: str) -> bool:
+    """Whether RDKit parses and sanitises ``prefix`` (`_prefix_fp` is not None), without the
+    fingerprint: the ``grammar`` state design needs no more."""
+    return parse(prefix) is not None

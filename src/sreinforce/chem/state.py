@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from sreinforce.chem.grammar import FEATURES, GrammarTracker
-from sreinforce.chem.molecules import FP_BITS, _prefix_fp
+from sreinforce.chem.molecules import FP_BITS, _prefix_fp, _prefix_parses
 
 DESIGNS = ("fingerprint", "grammar", "grammar+fingerprint")
 
@@ -42,10 +42,14 @@ class StateTracker:
 
     def push(self, ch: str) -> None:
         self.grammar.push(ch)
-        packed = _prefix_fp(self.grammar.prefix)
-        self.parses = packed is not None
-        if self.parses and self.design != "grammar":
-            self.fp = np.unpackbits(np.frombuffer(packed, dtype=np.uint8)).astype(np.float64)
+        if self.design == "grammar":  # whether it parses, without the fingerprint
+            self.parses = _prefix_parses(self.grammar.prefix)
+        else:
+            packed = _prefix_fp(self.grammar.prefix)
+            self.parses = packed is not None
+            if self.parses:
+                self.fp = np.unpackbits(np.frombuffer(packed, dtype=np.uint8)
+                                        ).astype(np.float64)
         self._vector = self._build()
 
     def _build(self) -> np.ndarray:

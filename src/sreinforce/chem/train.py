@@ -28,7 +28,7 @@ from sreinforce.chem.config import ReleaseConfig
 from sreinforce.chem.generator import StackGRU, legal_mask
 from sreinforce.chem.reward import RepeatLimited, RewardFn
 from sreinforce.chem.symbolic_policy import SymbolicTokenPolicy
-from sreinforce.chem.vocab import N_TOKENS, finished_smiles, pad_ids
+from sreinforce.chem.vocab import END_ID, N_TOKENS, finished_smiles, pad_ids
 from sreinforce.distill import Distiller, Fit, Schedule
 from sreinforce.runio import CsvLog
 from sreinforce.symbolic.expression import Expression
@@ -39,9 +39,18 @@ ITERATION_COLUMNS = ("iteration", "policy_reward", "monitor_reward", "monitor_va
                      "is_valid", "seconds", "sr_wait_seconds", "kl_prior")
 
 
-def nn_sample(model: StackGRU, n: int, gen: torch.Generator) -> tuple[list[np.ndarray], None]:
-    ids, mask = model.sample(n, generator=gen)
-    return [row[m] for row, m in zip(ids, mask, strict=True)], None
+def nn_sample(model: StackGRU, n: int, gen: torch.Generator, with_legal: bool = False
+              ) -> tuple[Any, ...]:
+    """(``n`` sequences of the model, None: no behaviour log-probabilities); ``with_legal``
+    (a grammar-masked model) adds each sequence's grammar masks through its ``>`` (None for a
+    sequence cut at max_length), which `legal_mask` then need not recompute."""
+    if not (with_legal and model.grammar):
+        ids, mask = model.sample(n, generator=gen)
+        return [row[m] for row, m in zip(ids, mask, strict=True)], None
+    ids, mask, legal = model.sample(n, generator=gen, with_legal=True)
+    seqs = [row[m] for row, m in zip(ids, mask, strict=True)]
+    return seqs, None, [lg[:len(s) - 1] if s[-1] == END_ID else None
+                        for s, lg in zip(seqs, legal, strict=True)]
 
 
 def replay_batch(sample: Callable[[int], tuple[list[np.ndarray], list | None]],
@@ -53,23 +62,25 @@ def replay_batch(sample: Callable[[int], tuple[list[np.ndarray], list | None]],
     """
     seqs: list[Any] = [None] * n
     behav: list[Any] = [None] * n
+    legal: list[Any] = [None] * n
     rewards = np.zeros(n)
     open_slots = list(range(n))
     for _ in range(max_tries):
-        cand, cand_logp = sample(n)
+        cand, cand_logp, *more = sample(n)  # more: [the sequences' grammar masks]
         r = reward_fn([finished_smiles(s) for s in cand])
         order = np.argsort(r == 0, kind="stable")  # non-zero first
         still = []
         for slot, k in zip(open_slots, order, strict=False):
             seqs[slot], rewards[slot] = cand[k], r[k]
             behav[slot] = None if cand_logp is None else cand_logp[k]
+            legal[slot] = more[0][k] if more else None
             if r[k] == 0:
                 still.append(slot)
         open_slots = still + open_slots[len(order):]
         if not open_slots:
             break
     return {"seqs": seqs, "behavior_logp": behav, "rewards": rewards,
-            "capped": len(open_slots)}
+            "capped": len(open_slots), "legal": legal}
 
 
 def discounted_weights(rewards: np.ndarray, mask: np.ndarray, gamma: float) -> np.ndarray:
@@ -118,7 +129,7 @@ def policy_step(model: StackGRU, opt: torch.optim.Optimizer, batch: dict[str, An
     # one teacher-forced pass over the batch and the anchor molecules (rows B onwards)
     all_ids, all_mask = pad_ids(list(batch["seqs"]) + list(anchor))
     all_ids_t = torch.from_numpy(all_ids)
-    all_legal = legal_mask(all_ids_t) if model.grammar else None
+    all_legal = legal_mask(all_ids_t, batch.get("legal")) if model.grammar else None
     all_logp, all_full = model.token_logp(all_ids_t, torch.from_numpy(all_mask), full=True,
                                           legal=all_legal)
     mask = all_mask[:B]
@@ -349,7 +360,7 @@ def finetune(model: StackGRU, reward_fn: RewardFn, config: ReleaseConfig,
                     sampler = lambda n, p=dist.policy: p.sample(  # noqa: E731
                         n, model.config.max_length, np_rng)
                 else:
-                    sampler = lambda n: nn_sample(model, n, gen)  # noqa: E731
+                    sampler = lambda n: nn_sample(model, n, gen, True)  # noqa: E731
                 batch = replay_batch(sampler, policy_reward_fn, config.n_policy_replay,
                                      config.max_tries)
                 for group in opt.param_groups:

@@ -115,9 +115,34 @@ class Expression:
                 f"got {np.shape(X)}"
             )
         with np.errstate(all="ignore"):
-            out = np.broadcast_to(_eval(self.root, arr, impls),
+            out = np.broadcast_to(self._compiled(semantics, impls)(arr),
                                   (arr.shape[0],)).astype(np.float64)
         return float(out[0]) if single else out
+
+    def evaluate_rows(self, X: np.ndarray) -> np.ndarray:
+        """`evaluate`'s values (protected semantics) on a float64 array X of shape
+        (n, n_features), which is not checked, without evaluate's copy: (n,) float64, which
+        may be a view of X (a bare variable). For callers that evaluate many formulas on
+        few rows at a time (`chem.symbolic_policy`)."""
+        with np.errstate(all="ignore"):
+            out = self._compiled("protected", implementations("protected"))(X)
+        return out if out.shape == (X.shape[0],) else np.broadcast_to(out, (X.shape[0],))
+
+    def _compiled(self, semantics: str, impls: dict[str, Any]) -> Any:
+        """The tree as nested closures (`_compile`), made once per semantics and kept on the
+        expression (not pickled): the same numpy calls in the same order as walking the
+        tree, without the walk (a formula on a few rows costs mostly the walk)."""
+        cache = self.__dict__.get("_compiled_cache")
+        if cache is None:
+            cache = {}
+            object.__setattr__(self, "_compiled_cache", cache)
+        f = cache.get(semantics)
+        if f is None:
+            f = cache[semantics] = _compile(self.root, impls)
+        return f
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k != "_compiled_cache"}
 
     __call__ = evaluate
 
@@ -265,6 +290,34 @@ def _ops(node: Node) -> set[str]:
     if isinstance(node, Call):
         return {node.op}.union(*(_ops(a) for a in node.args))
     return set()
+
+
+_EXACT = frozenset(("add", "sub", "mul", "div"))
+"""Primitives whose numpy implementation gives the same numbers with a float constant as with
+an array of it: IEEE +, -, *, / of each element, and comparisons."""
+
+
+def _compile(node: Node, impls: dict[str, Any]) -> Any:
+    """A function of X computing what `_eval` computes: the same calls, arguments left to
+    right. A constant beside a non-constant argument of add, sub, mul or div is passed as a
+    float instead of an array of it (the same numbers: numpy broadcasts it; `_EXACT`)."""
+    if isinstance(node, Const):
+        value = node.value
+        return lambda X: np.full(X.shape[0], value)
+    if isinstance(node, Var):
+        index = node.index
+        return lambda X: X[:, index]
+    f = impls[node.op]
+    scalar = node.op in _EXACT and sum(isinstance(a, Const) for a in node.args) == 1
+    args = [(lambda X, v=float(a.value): v) if scalar and isinstance(a, Const)
+            else _compile(a, impls) for a in node.args]
+    if len(args) == 1:
+        (a,) = args
+        return lambda X: f(a(X))
+    if len(args) == 2:
+        a, b = args
+        return lambda X: f(a(X), b(X))
+    return lambda X: f(*(g(X) for g in args))
 
 
 def _eval(node: Node, X: np.ndarray, impls: dict[str, Any]) -> np.ndarray:
