@@ -158,7 +158,7 @@ class StackGRU(nn.Module):
         # running rows of each block of the batch, in order): a row's numbers do not depend
         # on the rows beside it, and a block's state (4 MB) stays in cache where the whole
         # batch's (41 MB for 10,000 rows) is written to fresh memory at every step: 10,000
-        # molecules take 37-40% less time (benchmarks/bench_chem_sample.py).
+        # molecules take 29-44% less time (benchmarks/bench_chem_sample.py).
         blocks = [(torch.arange(a, min(a + SAMPLE_BLOCK, n)), self.initial_state(
             min(a + SAMPLE_BLOCK, n) - a)) for a in range(0, n, SAMPLE_BLOCK)]
         token = torch.full((n,), START_ID, dtype=torch.long)
