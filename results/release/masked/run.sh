@@ -27,6 +27,6 @@ FINAL_RECIPE=${FINAL_RECIPE---final-fits 3}
 FINAL_DEFAULTS=${FINAL_DEFAULTS---final-fits 3}
 export -f one; export T O SR FINAL_RECIPE FINAL_DEFAULTS
 start=$(date +%s)
-echo "$(date) start" > $O/started.txt
+echo "$(date) start${LD_PRELOAD:+ (LD_PRELOAD=$LD_PRELOAD)}" > $O/started.txt
 for k in recipe defaults; do for a in s-release release; do for s in 0 1 2; do echo $k $a $s; done; done; done | xargs -P 2 -L 1 bash -c 'one "$0" "$1" "$2"'
 echo "$(date) end: $(( $(date +%s) - start )) s for the 12 runs, 2 at a time" >> $O/started.txt
