@@ -226,6 +226,19 @@ def test_online_tuning_raises_the_return_and_keeps_only_what_validates():
             assert report["return_after"] > report["return_before"] + 50
             assert report["kept"] and report["validation_after"] > report["validation_before"]
             assert str(out[name]) != text and out["sigma(a0)"] is exprs["sigma(a0)"]
+    # a validation set of its own size: tuned on 2 episodes, kept only if it wins on 3 others
+    config = Config(env="Pendulum-v1", sr_tune_evaluations=12, sr_tune_episodes=2,
+                    sr_tune_validation_episodes=3)
+    space = space_info(make_env("Pendulum-v1"))
+    tune = return_tuner(config, lambda: make_env("Pendulum-v1"),
+                        lambda e: symbolic_policy(e, space, config))
+    names = ["s0", "s1", "s2"]
+    _, report = tune({"mu(a0)": Expression.parse("-3*s1 - 0.5*s2", variable_names=names),
+                      "sigma(a0)": Expression.parse("0.4", variable_names=names)})
+    assert report["seeds"] == [40000, 40001]
+    assert report["validation_seeds"] == [45000, 45001, 45002]
+    with pytest.raises(ValueError, match="sr_tune_validation_episodes must be >= 0"):
+        Config(env="Pendulum-v1", sr_tune_validation_episodes=-1).validate()
 
 
 def test_nan_targets_fit_each_output_on_its_own_rows():

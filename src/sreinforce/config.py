@@ -124,7 +124,11 @@ class Config:
                                      "if it also scores higher on as many others (45000+i); "
                                      "0 = the fit's constants (paper)", default=0)
     sr_tune_episodes: int = _help("episodes per evaluation of sr_tune_evaluations, and of its "
-                                  "validation", default=10)
+                                  "validation unless sr_tune_validation_episodes is set",
+                                  default=10)
+    sr_tune_validation_episodes: int = _help("episodes (env seeds 45000+i) on which the tuned "
+                                             "constants must beat the fitted ones to be kept; "
+                                             "0 = as many as sr_tune_episodes", default=0)
     discrete_outputs: str = _help("'remainder': K-1 SRs, last action = 1 - sum (paper); 'all': "
                                   "K SRs, normalised", default="remainder")
     prob_rule: str = _help("formula probabilities: 'clip' to [prob_eps, 1] and renormalise, or "
@@ -262,6 +266,8 @@ class Config:
             (self.sr_select_candidates >= 1, "sr_select_candidates must be >= 1"),
             (self.sr_tune_evaluations >= 0, "sr_tune_evaluations must be >= 0 (0 = off)"),
             (self.sr_tune_episodes >= 1, "sr_tune_episodes must be >= 1"),
+            (self.sr_tune_validation_episodes >= 0,
+             "sr_tune_validation_episodes must be >= 0 (0 = as many as sr_tune_episodes)"),
             (self.final_distill_rounds >= 0, "final_distill_rounds must be >= 0"),
             (self.final_distill_tune >= 0, "final_distill_tune must be >= 0 (0 = no tuning)"),
             (self.final_distill_population >= 2, "final_distill_population must be >= 2"),
@@ -422,7 +428,7 @@ def regressor_params(config: Config, warm: bool) -> dict[str, Any]:
                 polish=config.sr_polish)
 
 
-SR_TUNE_FIELDS = ("sr_tune_evaluations", "sr_tune_episodes")
+SR_TUNE_FIELDS = ("sr_tune_evaluations", "sr_tune_episodes", "sr_tune_validation_episodes")
 
 
 def distiller_fields() -> tuple[str, ...]:
@@ -503,6 +509,7 @@ PRESETS.update({
                         normalize_obs=True, normalize_reward=True, sr_start=60, sr_every=10,
                         is_start=80, is_stop=200, sr_functions=("add", "sub", "mul", "div",
                                                                 "cos"),
+                        sr_tune_validation_episodes=100,
                         final_distill_weights="viper", final_distill_val_episodes=100,
                         final_distill_select_episodes=30),
     "ppo-lunarlander": dict(_PPO, env="LunarLanderContinuous-v3", total_steps=1_000_000,

@@ -146,13 +146,15 @@ def return_tuner(config: Config, make_env: Callable[[], Any],
     the formulas' constants (folded; sigma outputs untouched: a greedy controller does not
     read them) get ``sr_tune_evaluations`` CMA-ES evaluations of the mean greedy return on
     ``sr_tune_episodes`` episodes (env seeds 40000+i, `tune.tune_constants`); the best is
-    installed only if its mean return on as many other episodes (45000+i) is higher than the
-    fitted constants' there. None when off."""
+    installed only if its mean return on ``sr_tune_validation_episodes`` other episodes
+    (45000+i; 0: as many as it was tuned on) is higher than the fitted constants' there.
+    None when off."""
     if config.sr_tune_evaluations <= 0:
         return None
     n = config.sr_tune_episodes
     seeds = [SELECT_SEED_BASE + i for i in range(n)]
-    validation = [TUNE_VALIDATION_SEED_BASE + i for i in range(n)]
+    validation = [TUNE_VALIDATION_SEED_BASE + i
+                  for i in range(config.sr_tune_validation_episodes or n)]
 
     def tune(exprs: dict[str, Expression]) -> tuple[dict[str, Expression], dict[str, Any]]:
         clock = time.perf_counter()
