@@ -8,7 +8,7 @@
 # package installed (make install).
 # From the seventeenth session it preloads tcmalloc where the library is there (Debian:
 # apt-get install libtcmalloc-minimal4; TCMALLOC= runs on glibc's malloc, TCMALLOC=PATH names
-# another): the same numbers, 6-11% less fine-tuning time on the 2-core AVX2 box (docs/chem.md).
+# another): the same numbers, 2-11% less fine-tuning time on the 2-core AVX2 box (docs/chem.md).
 TC=${TCMALLOC-/usr/lib/x86_64-linux-gnu/libtcmalloc_minimal.so.4}
 if [ -n "$TC" ] && [ -e "$TC" ]; then export LD_PRELOAD="$TC${LD_PRELOAD:+:$LD_PRELOAD}"; fi
 O=${O:-results/release/masked-b100} RECIPE_EXTRA="--reward-out 0 --n-policy-replay 100" \
