@@ -138,6 +138,8 @@ def test_ppo_learns_cartpole_and_is_deterministic(tmp_path):
     (["--algo", "ppo", "--vector-env", "threads"], "vector_env must be sync or async"),
     (["--preset", "ppo-pendulum", "--sr-tune-evaluations", "-1"],
      "sr_tune_evaluations must be >= 0"),
+    (["--preset", "ppo-pendulum", "--keep-best-every", "-1"], "keep_best_every must be >= 0"),
+    (["--preset", "cartpole", "--keep-best-every", "5"], "--keep-best-every is a PPO setting"),
 ])
 def test_bad_ppo_input_is_one_line_exit_2(argv, needle, tmp_path, capsys):
     assert main(["train", *argv, "--out", str(tmp_path / "r"), "--quiet"]) == 2
@@ -183,6 +185,34 @@ def test_resume_with_observation_and_reward_normalisation_is_byte_identical(tmp_
     a = torch.load(ref / "model.pt", weights_only=True)
     b = torch.load(cut / "model.pt", weights_only=True)
     assert torch.equal(a["obs_rms"]["mean"], b["obs_rms"]["mean"])
+
+
+def test_keep_best_ends_with_the_best_validated_network_and_resumes_to_the_same_bytes(
+        tmp_path):
+    """keep_best: every 2 updates the greedy network on 3 validation episodes; the run ends
+    with the best (model.pt scores its validation mean again), the last network's greedy
+    return is in the summary, and a run cut at its first validation resumes to the same bytes."""
+    small = dict(n_envs=2, n_steps=64, n_epochs=1, total_steps=1024, checkpoint_every=1,
+                 eval_episodes=3, keep_best_every=2, keep_best_episodes=3)
+    ref, cut = tmp_path / "ref", tmp_path / "cut"
+    PPO.from_preset("ppo-pendulum", seed=1, **small).learn(out=ref, progress=False)
+    kb = json.loads((ref / "summary.json").read_text())["keep_best"]
+    means = [m for _, m in kb["validations"]]
+    assert [u for u, _ in kb["validations"]] == [2, 4, 6, 8]
+    assert kb["update"] == 2 * (1 + int(np.argmax(means))) and kb["validation_mean"] == max(means)
+    assert kb["update"] != 8 and kb["last_nn_eval_greedy"]["episodes"] == 3
+    agent = PPO.load(ref)
+    assert agent.evaluate(3, greedy=True, seed_base=20000)["mean"] == kb["validation_mean"]
+    assert agent.evaluate(3, greedy=True)["mean"] != kb["last_nn_eval_greedy"]["mean"]
+    PPO.from_preset("ppo-pendulum", seed=1, **small).learn(256, out=cut, progress=False)
+    agent = PPO.resume(cut)
+    agent.learn(agent.remaining(), out=cut, progress=False)
+    assert json.loads((cut / "summary.json").read_text())["keep_best"] == kb
+    a = torch.load(ref / "model.pt", weights_only=True)
+    b = torch.load(cut / "model.pt", weights_only=True)
+    assert all(torch.equal(a["net"][k], b["net"][k]) for k in a["net"])
+    for name in ("metrics.csv", "updates.csv"):
+        assert (ref / name).read_bytes() == (cut / name).read_bytes(), name
 
 
 def test_replay_that_does_not_reproduce_the_state_is_a_user_error(tmp_path, capsys):

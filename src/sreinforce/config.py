@@ -211,6 +211,14 @@ class Config:
                           "min(pi_old/pi_sym, is_clip) (docs/choices.md)", default="decoupled")
     is_envs: int = _help("S-PPO: envs the formula drives in a formula rollout (the first N; "
                          "the others keep pi_theta); 0 = all (whole rollouts)", default=0)
+    keep_best_every: int = _help("PPO: every N updates and at the last, the greedy network's "
+                                 "return on keep_best_episodes validation episodes (env seeds "
+                                 "20000+i); the run ends with the best of these networks "
+                                 "(weights and normaliser statistics), as the zoo's "
+                                 "EvalCallback best model with --load-best; 0 = the last "
+                                 "network", default=0)
+    keep_best_episodes: int = _help("PPO: validation episodes of each keep_best_every "
+                                    "evaluation", default=10)
     sr_states: int = _help("S-PPO: states per fit: the latest whole rollouts that hold at "
                            "least this many, a seeded random subset of each rollout where one "
                            "holds more", default=2048)
@@ -368,6 +376,9 @@ class Config:
             (self.target_kl >= 0, "target_kl must be >= 0 (0 = no early stop)"),
             (self.clip_obs > 0, f"clip_obs must be > 0, got {self.clip_obs}"),
             (self.sr_states >= 1, "sr_states must be >= 1"),
+            (self.keep_best_every >= 0, "keep_best_every must be >= 0 (0 = the last network)"),
+            (self.keep_best_episodes >= 1,
+             f"keep_best_episodes must be >= 1, got {self.keep_best_episodes}"),
             (0 <= self.is_envs <= self.n_envs,
              f"is_envs must be in 0..n_envs ({self.n_envs}), got {self.is_envs}"),
             (self.is_ratio in ("behaviour", "decoupled"),
@@ -444,7 +455,8 @@ PPO_FIELDS = ("total_steps", "n_envs", "vector_env", "n_steps", "batch_size", "n
               "gae_lambda", "clip_range", "anneal_clip", "clip_range_vf", "vf_coef",
               "max_grad_norm", "normalize_advantage", "target_kl", "normalize_obs",
               "normalize_reward", "clip_obs", "log_std_init", "ortho_init", "use_sde",
-              "sde_sample_freq", "is_ratio", "sr_states", "is_envs")
+              "sde_sample_freq", "is_ratio", "sr_states", "is_envs", "keep_best_every",
+              "keep_best_episodes")
 
 # `--algo ppo` without a preset starts from SB3's PPO defaults: 64x64 tanh, lr 3e-4.
 PPO_DEFAULTS: dict[str, Any] = dict(hidden=(64, 64), activation="tanh", lr=3e-4, gamma=0.99,
@@ -521,7 +533,7 @@ PRESETS.update({
     "ppo-pendulum": dict(_PPO, env="Pendulum-v1", total_steps=100_000, n_envs=4, n_steps=1024,
                          gae_lambda=0.95, gamma=0.9, n_epochs=10, ent_coef=0.0, lr=1e-3,
                          clip_range=0.2, use_sde=True, sde_sample_freq=4, checkpoint_every=5,
-                         sr_start=8, sr_every=2, is_start=10, is_stop=20,
+                         keep_best_every=1, sr_start=8, sr_every=2, is_start=10, is_stop=20,
                          sr_functions=("add", "sub", "mul", "div"), final_distill_rounds=10,
                          final_distill_beta=0.5, final_distill_tune=200,
                          final_distill_tune_episodes=50, final_distill_val_episodes=100),
@@ -530,9 +542,9 @@ PRESETS.update({
                             batch_size=256, gamma=0.9999, lr=7.77e-5, ent_coef=0.00429,
                             clip_range=0.1, n_epochs=10, gae_lambda=0.9, max_grad_norm=5.0,
                             vf_coef=0.19, log_std_init=-3.29, ortho_init=False, use_sde=True,
-                            checkpoint_every=250, sr_start=500, sr_every=250, is_start=750,
-                            is_stop=2250, sr_functions=("add", "sub", "mul", "div", "min",
-                                                        "max")),
+                            checkpoint_every=250, keep_best_every=125, sr_start=500,
+                            sr_every=250, is_start=750, is_stop=2250,
+                            sr_functions=("add", "sub", "mul", "div", "min", "max")),
 })
 
 PRESET_NOTES = {
@@ -549,9 +561,10 @@ PRESET_NOTES = {
     "ppo-lunarlander": "zoo PPO LunarLanderContinuous-v2 row on -v3: 16 envs x 1024 steps, "
                        "batch 64, 4 epochs, gamma 0.999, lambda 0.98, ent 0.01, 1e6 steps",
     "ppo-pendulum": "zoo PPO Pendulum-v1: 4 envs x 1024 steps, lr 1e-3, gamma 0.9, 10 epochs, "
-                    "gSDE every 4 steps, 1e5 steps",
+                    "gSDE every 4 steps, 1e5 steps; ends with the best-validated network",
     "ppo-mountaincar": "zoo PPO MountainCarContinuous-v0: normalize, 1 env x 8 steps, lr "
-                       "7.77e-5, gSDE with log_std_init -3.29, 2e4 steps",
+                       "7.77e-5, gSDE with log_std_init -3.29, 2e4 steps; ends with the "
+                       "best-validated network",
 }
 
 

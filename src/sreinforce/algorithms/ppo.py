@@ -10,7 +10,10 @@ One update u (counting from 1):
 3. ``n_epochs`` passes over the rollout in minibatches (permutations from
    ``default_rng([seed, u, 12])``): clipped surrogate, optional clipped value loss, entropy
    bonus, global-norm gradient clipping, Adam (eps 1e-5) on one flat buffer;
-4. ``_after_update`` (S-PPO's SR fit);
+4. ``_after_update`` (S-PPO's SR fit); with ``keep_best_every`` N, every N updates and at the
+   last the greedy network's return on ``keep_best_episodes`` validation episodes (env seeds
+   20000+i), the best snapshot kept (weights and normaliser statistics) and restored when the
+   run reaches its total (the zoo's EvalCallback best model with ``--load-best``);
 5. the update's rows to metrics.csv (the episodes it finished), updates.csv and timing.csv,
    then the user's ``callback(agent, row)`` with the updates.csv row (``agent.update`` is u):
    the loop, run directory and callbacks are training.py's, shared with REINFORCE's Agent,
@@ -34,7 +37,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from sreinforce.algorithms.callbacks import Callback, SideOutput
+from sreinforce.algorithms.callbacks import VALIDATION_SEED_BASE, Callback, SideOutput
 from sreinforce.algorithms.optim import FlatAdam
 from sreinforce.algorithms.ppo_losses import (
     bootstrap_truncated,
@@ -104,6 +107,12 @@ class PPO(Learner):
         self._vec_state: dict[str, Any] | None = None  # from a checkpoint, replayed at learn
         self._ret = np.zeros(c.n_envs)  # running discounted return of the reward normaliser
         self._policy = self._numpy_policy()
+        # keep_best: the best validated snapshot {"update", "mean", "weights"}, every
+        # validation [update, mean], and the last network's greedy return once it is replaced
+        self.best: dict[str, Any] | None = None
+        self.best_history: list[list[float]] = []
+        self.last_nn_eval_greedy: dict[str, Any] | None = None
+        self._last: dict[str, Any] | None = None  # the last network while the kept one is live
 
     def _numpy_policy(self) -> NumpyActorCritic:
         return NumpyActorCritic(self.net, self.obs_norm.frozen())
@@ -310,6 +319,7 @@ class PPO(Learner):
         if n <= 0:
             raise UserError(f"total_steps must be > 0, got {n}")
         updates = math.ceil(n / self.rollout_steps)
+        self._resume_last()
         self._train(self.update + 1, self.update + updates, out, force, progress, callback,
                     self._step)
         return self
@@ -324,6 +334,9 @@ class PPO(Learner):
         t2 = time.perf_counter()
         sr_before = self.time_split["sr"]
         self._after_update(update, batch)
+        if self.config.keep_best_every and (update % self.config.keep_best_every == 0
+                                            or update == self.total_updates):
+            self._validate(update)
         t3 = time.perf_counter()
         self.time_split["update"] += t2 - t1
         self.update = update
@@ -334,6 +347,43 @@ class PPO(Learner):
                   "inference_seconds": (t1 - t0) - batch["env_seconds"],
                   "update_seconds": t2 - t1, "sr_seconds": self.time_split["sr"] - sr_before}
         return {"row": row, "episodes": batch["rows"], "timing": timing}
+
+    def _validate(self, update: int) -> None:
+        """keep_best: the greedy network on the validation episodes; a snapshot if it beats
+        the best so far (strictly, as SB3's EvalCallback: the earlier of equals stays)."""
+        mean = self.evaluate(self.config.keep_best_episodes, greedy=True,
+                             seed_base=VALIDATION_SEED_BASE)["mean"]
+        self.best_history.append([update, mean])
+        if self.best is None or mean > self.best["mean"]:
+            self.best = {"update": update, "mean": mean, "weights": self.weights()}
+
+    def _finish_training(self) -> None:
+        self._end_on_best()
+
+    def _end_on_best(self) -> None:
+        """At the run's last update, keep_best puts the best snapshot in place of the last
+        network (the last one's greedy return is kept for the summary)."""
+        best = self.best
+        if (best is None or self._last is not None or self.update != self.total_updates
+                or best["update"] == self.update):
+            return
+        if self.last_nn_eval_greedy is None:
+            self.last_nn_eval_greedy = self.evaluate(greedy=True)
+        self._last = self.weights()
+        self._load_weights(best["weights"])
+
+    def _load_weights(self, w: dict[str, Any]) -> None:
+        self.net.load_state_dict(w["net"])
+        self.obs_norm.rms.load(w["obs_rms"])
+        self.ret_rms.load(w["ret_rms"])
+        self._policy = self._numpy_policy()
+
+    def _resume_last(self) -> None:
+        """Training goes on from the last network, not the kept one (the checkpoint's
+        training state is always the last network's)."""
+        if self._last is not None:
+            self._load_weights(self._last)
+            self._last = None
 
     def _log_columns(self) -> dict[str, tuple[str, ...]]:
         return {"metrics.csv": METRICS_COLUMNS, "updates.csv": self._updates_columns(),
@@ -399,21 +449,40 @@ class PPO(Learner):
                 "nn_eval": self.evaluate(greedy=False),
                 "nn_eval_greedy": self.evaluate(greedy=True),
                 "wall_seconds": self.wall_seconds,
-                "time_split_seconds": dict(self.time_split)}
+                "time_split_seconds": dict(self.time_split), **self._best_summary()}
+
+    def _best_summary(self) -> dict[str, Any]:
+        if self.best is None:
+            return {}
+        last = self.last_nn_eval_greedy if self.best["update"] != self.update else None
+        return {"keep_best": {"update": self.best["update"], "validation_mean": self.best["mean"],
+                              "episodes": self.config.keep_best_episodes,
+                              "validations": self.best_history,
+                              "last_nn_eval_greedy": last}}
 
     # --- persistence ---------------------------------------------------------------------
     def state(self) -> dict[str, Any]:
-        """Everything the next update depends on (its randomness derives from the seed)."""
-        return {"net": {k: v.clone() for k, v in self.net.state_dict().items()},
+        """Everything the next update depends on (its randomness derives from the seed); the
+        networks and statistics are the last network's where keep_best put another in place."""
+        last = self._last or self.weights()
+        return {"net": {k: v.clone() for k, v in last["net"].items()},
                 "optimizer": self.optimizer.state_dict(), "update": self.update,
                 "steps": self.steps, "episode": self.episode,
                 "returns": torch.tensor(self.returns, dtype=torch.float64),
                 "wall_seconds": self.wall_seconds,
                 "time_split": {k: float(v) for k, v in self.time_split.items()},
-                "obs_rms": self.obs_norm.rms.state(), "ret_rms": self.ret_rms.state(),
+                "obs_rms": last["obs_rms"], "ret_rms": last["ret_rms"],
                 "ret": torch.from_numpy(self._ret.copy()),
                 "vec": self._vec.state() if self._vec is not None else (self._vec_state or {}),
-                "extra": self._extra_state()}
+                "extra": self._extra_state(), **self._best_state()}
+
+    def _best_state(self) -> dict[str, Any]:
+        if self.best is None:
+            return {}  # checkpoints without keep_best keep their keys of before
+        return {"best": {"update": self.best["update"], "mean": self.best["mean"],
+                         "weights": self.best["weights"],
+                         "history": torch.tensor(self.best_history, dtype=torch.float64),
+                         "last_nn_eval_greedy": self.last_nn_eval_greedy}}
 
     def _restore(self, state: dict[str, Any]) -> None:
         self.net.load_state_dict(state["net"])
@@ -428,6 +497,14 @@ class PPO(Learner):
         self._ret = state["ret"].numpy().copy()
         self._vec_state = state["vec"] or None
         self._restore_extra(state["extra"])
+        best = state.get("best")
+        if best is not None:
+            self.best = {"update": int(best["update"]), "mean": float(best["mean"]),
+                         "weights": best["weights"]}
+            self.best_history = [[int(u), float(m)] for u, m in best["history"].tolist()]
+            self.last_nn_eval_greedy = best["last_nn_eval_greedy"]
+            self._last = None
+            self._end_on_best()  # a finished run loads with the kept network
         self._policy = self._numpy_policy()
 
     def _extra_state(self) -> dict[str, Any]:

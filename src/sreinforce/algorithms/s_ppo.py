@@ -151,6 +151,7 @@ class SPPO(PPO):
     def _finish_training(self) -> None:
         self.distiller.finish(None)  # the latest fit is the run's formula
         self.time_split["sr"] += self.distiller.pop_wait_seconds()
+        super()._finish_training()  # keep_best: the best network (the formula is its own)
 
     # --- run directory -------------------------------------------------------------------
     def _open_logs(self, run: RunDir) -> None:
