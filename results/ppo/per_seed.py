@@ -5,7 +5,8 @@
 GRID_DIR is an `sreinforce experiment --algos ppo,s-ppo` directory (<preset>/<algo>/seed<N>/).
 Prints, per preset and algo, the greedy network (`nn_eval_greedy`), the online formula
 (`symbolic_eval_greedy`, S-PPO) and the final formula (`final_formula_eval_greedy`), 100
-episodes on env seeds 10000+i, then the goals. With OTHER_GRID_DIR it also counts the runs
+episodes on env seeds 10000+i, then the goals, then, for the presets with `keep_best_every`, the
+last network's greedy return beside the kept one's. With OTHER_GRID_DIR it also counts the runs
 whose training bytes (metrics.csv, updates.csv and, for S-PPO, sr_fits.csv) are the same in
 both.
 """
@@ -71,6 +72,20 @@ def main(root: Path, other: Path | None) -> None:
     print("\n| preset | network mean PPO / S-PPO | formula | S-PPO - PPO network (SE) |")
     print("|---|---|---|---|")
     print("\n".join(goals))
+    kept = []
+    for preset in PRESETS:
+        for algo in ("ppo", "s-ppo"):
+            runs = [r for r in load(root, preset, algo) if r.get("keep_best")]
+            if runs:
+                last = [(r["keep_best"]["last_nn_eval_greedy"] or r["nn_eval_greedy"])["mean"]
+                        for r in runs]
+                at = ", ".join(str(r["keep_best"]["update"]) for r in runs)
+                kept.append(f"| {preset} | {algo} | {cell(last)} | "
+                            f"{cell(col(runs, 'nn_eval_greedy'))} | {at} |")
+    if kept:
+        print("\n| preset | algo | last network | kept network (keep_best) | kept update |")
+        print("|---|---|---|---|---|")
+        print("\n".join(kept))
     if other is not None:
         same = total = 0
         for d in sorted(root.glob("*/*/seed*")):
