@@ -35,28 +35,6 @@ def test_gae_with_a_time_limit_truncation_matches_hand_computation():
     assert adv[:, 0].tolist() == [1.75, 1.5, 1.0]
 
 
-def test_vtrace_matches_hand_computation_and_gae_on_policy():
-    """V-trace's value targets equal GAE's returns when the behaviour is the policy (w = 1);
-    a ratio below 1 cuts the trace, and one above 1 is truncated at 1."""
-    from sreinforce.algorithms.ppo_losses import vtrace
-
-    rng = np.random.default_rng(0)
-    r, v = rng.normal(size=(6, 3)), rng.normal(size=(6, 3))
-    d = (rng.random((6, 3)) < 0.3).astype(float)
-    last = rng.normal(size=3)
-    _, ret = gae(r, v, d, last, 0.9, 0.8)
-    _, vt = vtrace(r, v, d, last, np.ones((6, 3)), 0.9, 0.8)
-    np.testing.assert_allclose(vt, ret, rtol=0, atol=1e-12)
-    # one env, 2 steps, gamma 0.5, lambda 1: rewards 1, values 0, V(s_2) = 2, w = 0.5 then 4
-    rewards, values = np.ones((2, 1)), np.zeros((2, 1))
-    adv, target = vtrace(rewards, values, np.zeros((2, 1)), np.array([2.0]),
-                         np.array([[0.5], [4.0]]), 0.5, 1.0)
-    # t=1: delta 1 + 0.5*2 = 2, rho 1 -> e = 2, A = 2; t=0: delta 1, rho 0.5 ->
-    # e = 0.5*1 + 0.5*0.5*2 = 1, A = 1 + 0.5*2 = 2
-    assert target[:, 0].tolist() == [1.0, 2.0]
-    assert adv[:, 0].tolist() == [2.0, 2.0]
-
-
 @pytest.mark.parametrize("adv, log_ratio, sign", [
     (1.0, 0.0, -1), (1.0, np.log(1.5), 0), (1.0, np.log(0.5), -1),
     (-1.0, 0.0, 1), (-1.0, np.log(0.5), 0), (-1.0, np.log(1.5), 1)])

@@ -209,10 +209,6 @@ class Config:
                           "clipped as PPO clips (dual clip at is_clip); 'decoupled' = ratio "
                           "pi_theta/pi_old clipped as PPO clips, times the truncated IS weight "
                           "min(pi_old/pi_sym, is_clip) (docs/choices.md)", default="decoupled")
-    is_advantage: str = _help("S-PPO formula rollouts' advantages and value targets: 'gae' "
-                              "(PPO's, as if pi_theta had acted) or 'vtrace' (IMPALA's V-trace "
-                              "with traces min(1, pi_old/pi_sym): the critic learns pi_theta's "
-                              "values, not the formula's; docs/choices.md)", default="gae")
     is_envs: int = _help("S-PPO: envs the formula drives in a formula rollout (the first N; "
                          "the others keep pi_theta); 0 = all (whole rollouts)", default=0)
     keep_best_every: int = _help("PPO: every N updates and at the last, the greedy network's "
@@ -385,8 +381,6 @@ class Config:
              f"keep_best_episodes must be >= 1, got {self.keep_best_episodes}"),
             (0 <= self.is_envs <= self.n_envs,
              f"is_envs must be in 0..n_envs ({self.n_envs}), got {self.is_envs}"),
-            (self.is_advantage in ("gae", "vtrace"),
-             f"is_advantage must be gae or vtrace, got '{self.is_advantage}'"),
             (self.is_ratio in ("behaviour", "decoupled"),
              f"is_ratio must be behaviour or decoupled, got '{self.is_ratio}'"),
             (self.sde_sample_freq == -1 or self.sde_sample_freq >= 1,
@@ -461,8 +455,7 @@ PPO_FIELDS = ("total_steps", "n_envs", "vector_env", "n_steps", "batch_size", "n
               "gae_lambda", "clip_range", "anneal_clip", "clip_range_vf", "vf_coef",
               "max_grad_norm", "normalize_advantage", "target_kl", "normalize_obs",
               "normalize_reward", "clip_obs", "log_std_init", "ortho_init", "use_sde",
-              "sde_sample_freq", "is_ratio", "is_advantage", "sr_states", "is_envs",
-              "keep_best_every",
+              "sde_sample_freq", "is_ratio", "sr_states", "is_envs", "keep_best_every",
               "keep_best_episodes")
 
 # `--algo ppo` without a preset starts from SB3's PPO defaults: 64x64 tanh, lr 3e-4.

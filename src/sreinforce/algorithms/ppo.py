@@ -153,14 +153,6 @@ class PPO(Learner):
     def _after_update(self, update: int, batch: dict[str, Any]) -> None:
         return None
 
-    def _advantages(self, rewards: np.ndarray, values: np.ndarray, dones: np.ndarray,
-                    last_values: np.ndarray, ratios: np.ndarray | None
-                    ) -> tuple[np.ndarray, np.ndarray]:
-        """(advantages, value targets) of a rollout, shapes (n_steps, n_envs): GAE. ``ratios``
-        pi_old / pi_behaviour per sample where another policy collected it, else None."""
-        c = self.config
-        return gae(rewards, values, dones, last_values, c.gamma, c.gae_lambda)
-
     # --- one update ------------------------------------------------------------------------
     def _start_envs(self) -> None:
         c = self.config
@@ -237,16 +229,14 @@ class PPO(Learner):
             actions_t = torch.from_numpy(act_buf.reshape(t_max * n, *act_shape))
             old_logp = self.net.log_prob_entropy(flat, actions_t)[0]
             weight = torch.ones(t_max * n)
-            ratios = None
             if behav is not None:  # NaN: an env the network drove (S-PPO's is_envs)
                 b = torch.from_numpy(behav.reshape(-1)).float()
                 b = torch.where(torch.isnan(b), old_logp, b)
-                ratios = torch.exp(old_logp - b).double().numpy().reshape(t_max, n)
                 old_logp, weight = self._off_policy(old_logp, b)
         values = v_all[:t_max * n].reshape(t_max, n)
         last_values = v_all[t_max * n:t_max * n + n]
         rewards = bootstrap_truncated(rew_buf, truncated_at, v_all[t_max * n + n:], gamma)
-        adv, ret = self._advantages(rewards, values, done_buf, last_values, ratios)
+        adv, ret = gae(rewards, values, done_buf, last_values, gamma, c.gae_lambda)
         env_seconds = vec.env_seconds - env_before
         self.time_split["env"] += env_seconds
         self.time_split["inference"] += rollout_seconds - env_seconds

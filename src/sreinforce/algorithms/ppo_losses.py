@@ -46,30 +46,6 @@ def gae(rewards: np.ndarray, values: np.ndarray, dones: np.ndarray, last_values:
     return adv, adv + values
 
 
-def vtrace(rewards: np.ndarray, values: np.ndarray, dones: np.ndarray, last_values: np.ndarray,
-           ratios: np.ndarray, gamma: float, lam: float) -> tuple[np.ndarray, np.ndarray]:
-    """V-trace (Espeholt et al. 2018, IMPALA) for a rollout another policy collected, with
-    ``ratios`` w_t = pi(a_t|s_t) / mu(a_t|s_t) and truncation at 1 (rho-bar = c-bar = 1):
-
-    e_t = min(1, w_t) delta_t + gamma lam min(1, w_t) (1 - done_t) e_{t+1},  e_T = 0;
-    value targets v_t = V(s_t) + e_t (estimates of V^pi, not of the behaviour's V^mu);
-    policy advantages A_t = r_t + gamma (1 - done_t) v_{t+1} - V(s_t), v_T = V(s_T).
-    With w = 1 the value targets are GAE's returns. Returns (A, v)."""
-    n_steps = rewards.shape[0]
-    rho = np.minimum(1.0, ratios)
-    e = np.zeros_like(rewards, dtype=np.float64)
-    adv = np.zeros_like(rewards, dtype=np.float64)
-    carry = np.zeros(rewards.shape[1:], dtype=np.float64)  # e_{t+1}
-    for t in range(n_steps - 1, -1, -1):
-        next_values = last_values if t == n_steps - 1 else values[t + 1]
-        live = 1.0 - dones[t]
-        delta = rewards[t] + gamma * next_values * live - values[t]
-        adv[t] = delta + gamma * live * carry
-        carry = rho[t] * delta + gamma * lam * rho[t] * live * carry
-        e[t] = carry
-    return adv, e + values
-
-
 def clipped_surrogate(logp: torch.Tensor, old_logp: torch.Tensor, adv: torch.Tensor,
                       clip: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """-mean(min(r A, clip(r, 1-eps, 1+eps) A)) with r = exp(logp - old_logp); also the

@@ -11,8 +11,6 @@ On the update clock u (``sr_start``, ``sr_every``, ``is_start``, ``is_stop`` cou
    take the place of log pi_old (ratio pi_theta / pi_sym, for A < 0 also capped at
    ``is_clip``, dual clip); discrete: a ~ pi_sym(.|s); Box: a = mu_sym(s) + sigma_theta(s) z, plain
    Gaussian noise with the network's std (gSDE: its marginal std at s) (docs/choices.md);
-   a formula rollout's advantages and value targets are GAE's, or with
-   ``is_advantage='vtrace'`` V-trace's (truncated traces min(1, pi_old / pi_sym));
 3. after the update, if u >= sr_start and u % sr_every == 0: one fit per output on the raw
    states of the latest rollouts (at least ``sr_states`` of them), targets pi_theta(k|s)
    (discrete) or the mean action mu_theta(s) (Box). Formulas read **raw** observations (the
@@ -31,7 +29,6 @@ import torch
 
 from sreinforce.algorithms.formulas import return_selector, return_tuner
 from sreinforce.algorithms.ppo import PPO
-from sreinforce.algorithms.ppo_losses import vtrace
 from sreinforce.algorithms.rundir import RunDir
 from sreinforce.config import regressor_params
 from sreinforce.distill import Distiller, Fit, Schedule
@@ -135,20 +132,6 @@ class SPPO(PPO):
             return behaviour_logp, torch.ones_like(net_logp)
         w = torch.exp(net_logp - behaviour_logp)
         return net_logp, torch.clamp(w, max=c.is_clip) if c.is_clip else w
-
-    def _advantages(self, rewards: np.ndarray, values: np.ndarray, dones: np.ndarray,
-                    last_values: np.ndarray, ratios: np.ndarray | None
-                    ) -> tuple[np.ndarray, np.ndarray]:
-        """GAE, or with ``is_advantage='vtrace'`` V-trace on the envs the formula drove
-        (`ppo_losses.vtrace`: value targets of pi_theta, not of pi_sym)."""
-        adv, ret = super()._advantages(rewards, values, dones, last_values, ratios)
-        c = self.config
-        if ratios is None or c.is_advantage != "vtrace":
-            return adv, ret
-        k = c.is_envs or ratios.shape[1]
-        adv[:, :k], ret[:, :k] = vtrace(rewards[:, :k], values[:, :k], dones[:, :k],
-                                        last_values[:k], ratios[:, :k], c.gamma, c.gae_lambda)
-        return adv, ret
 
     def _ratio_cap(self, sampler: str) -> float:
         c = self.config
