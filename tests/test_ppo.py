@@ -140,6 +140,10 @@ def test_ppo_learns_cartpole_and_is_deterministic(tmp_path):
      "sr_tune_evaluations must be >= 0"),
     (["--preset", "ppo-pendulum", "--keep-best-every", "-1"], "keep_best_every must be >= 0"),
     (["--preset", "cartpole", "--keep-best-every", "5"], "--keep-best-every is a PPO setting"),
+    (["--preset", "ppo-acrobot", "--algo", "s-ppo", "--is-data", "rollouts"],
+     "is_data must be update or states"),
+    (["--preset", "ppo-acrobot", "--algo", "s-ppo", "--is-data", "states", "--is-envs", "4"],
+     "is_envs applies to is_data=update only"),
 ])
 def test_bad_ppo_input_is_one_line_exit_2(argv, needle, tmp_path, capsys):
     assert main(["train", *argv, "--out", str(tmp_path / "r"), "--quiet"]) == 2
@@ -365,3 +369,45 @@ def test_s_ppo_formula_on_a_share_of_the_envs(tmp_path):
     raw = np.zeros((8, 4))
     _, logp = agent._act("sym", raw, raw.astype(np.float32), np.random.default_rng(0))
     assert np.isnan(logp[3:]).all() and np.isfinite(logp[:3]).all()
+
+
+def test_s_ppo_formula_states_leave_the_network_ppo(tmp_path):
+    """is_data='states': the network's rollouts and updates are PPO's bit for bit; each formula
+    update adds sr_states states of the formula's own fresh episodes to its fit, and a resumed
+    run gives the same bytes."""
+    from sreinforce.algorithms.s_ppo import SPPO
+
+    kw = dict(total_steps=4096, sr_start=4, sr_every=2, is_start=6, is_stop=12,
+              sr_population=60, sr_warm_population=30, sr_generations=2, eval_episodes=2,
+              sr_sync=True, sr_tune_evaluations=0, sr_select_episodes=0, sr_states=300,
+              checkpoint_every=1)
+    ppo = PPO.from_preset("ppo-cartpole", seed=1, **kw)
+    ppo.learn(out=tmp_path / "ppo", progress=False)
+    s = SPPO.from_preset("ppo-cartpole", seed=1, is_data="states", **kw)
+    seen = []  # what the fit window received, update by update
+    observe = s.distiller.observe
+    s.distiller.observe = lambda X: (seen.append(np.array(X)), observe(X))
+    s.learn(out=tmp_path / "s", progress=False)
+    for a, b in zip(ppo.net.state_dict().values(), s.net.state_dict().values()):
+        assert torch.equal(a, b)
+    assert (tmp_path / "ppo" / "metrics.csv").read_bytes() == (
+        tmp_path / "s" / "metrics.csv").read_bytes()
+    assert s.is_rollouts == 4  # updates 6, 8, 10, 12
+    summary = json.loads((tmp_path / "s" / "summary.json").read_text())
+    assert summary["formula_steps"] == s.formula_steps >= 4 * 300
+    assert summary["steps"] == ppo.steps  # the network's env steps, without the formula's
+    # updates 6, 8, 10, 12 hand the fit 300 formula states (fresh episodes: a reset state
+    # first), the others the network's rollout of 8 envs x 32 steps
+    assert [len(X) for X in seen] == [300 if u in (6, 8, 10, 12) else 256
+                                      for u in range(1, 17)]
+    assert all(np.abs(seen[u - 1][0]).max() <= 0.05 for u in (6, 8, 10, 12))
+    cut = tmp_path / "cut"
+    SPPO.from_preset("ppo-cartpole", seed=1, is_data="states", **kw).learn(
+        2048, out=cut, progress=False)
+    agent = SPPO.resume(cut)
+    agent.learn(agent.remaining(), out=cut, progress=False)
+    assert agent.formula_steps == s.formula_steps
+    # (sr_fits.csv differs in one row by design: the cut call's end installs fit 8 before
+    # update 9's held-out states exist, as every call's end does)
+    for name in ("metrics.csv", "policy.json"):
+        assert (cut / name).read_bytes() == (tmp_path / "s" / name).read_bytes()

@@ -211,6 +211,12 @@ class Config:
                           "min(pi_old/pi_sym, is_clip) (docs/choices.md)", default="decoupled")
     is_envs: int = _help("S-PPO: envs the formula drives in a formula rollout (the first N; "
                          "the others keep pi_theta); 0 = all (whole rollouts)", default=0)
+    is_data: str = _help("S-PPO: what a formula rollout is for: 'update' = it takes the place "
+                         "of the network's rollout and enters PPO's update with its IS weights; "
+                         "'states' = the network collects and updates as PPO does, and the "
+                         "formula drives sr_states extra env steps on fresh episodes whose "
+                         "states feed that update's fit only (DAgger's data, no IS)",
+                         default="update")
     keep_best_every: int = _help("PPO: every N updates and at the last, the greedy network's "
                                  "return on keep_best_episodes validation episodes (env seeds "
                                  "20000+i); the run ends with the best of these networks "
@@ -383,6 +389,10 @@ class Config:
              f"is_envs must be in 0..n_envs ({self.n_envs}), got {self.is_envs}"),
             (self.is_ratio in ("behaviour", "decoupled"),
              f"is_ratio must be behaviour or decoupled, got '{self.is_ratio}'"),
+            (self.is_data in ("update", "states"),
+             f"is_data must be update or states, got '{self.is_data}'"),
+            (self.is_data == "update" or self.is_envs == 0,
+             "is_envs applies to is_data=update only: drop one of them"),
             (self.sde_sample_freq == -1 or self.sde_sample_freq >= 1,
              f"sde_sample_freq must be -1 or >= 1, got {self.sde_sample_freq}"),
             (self.activation in ("tanh", "relu"), "PPO's activation must be tanh or relu"),
@@ -455,7 +465,7 @@ PPO_FIELDS = ("total_steps", "n_envs", "vector_env", "n_steps", "batch_size", "n
               "gae_lambda", "clip_range", "anneal_clip", "clip_range_vf", "vf_coef",
               "max_grad_norm", "normalize_advantage", "target_kl", "normalize_obs",
               "normalize_reward", "clip_obs", "log_std_init", "ortho_init", "use_sde",
-              "sde_sample_freq", "is_ratio", "sr_states", "is_envs", "keep_best_every",
+              "sde_sample_freq", "is_ratio", "sr_states", "is_envs", "is_data", "keep_best_every",
               "keep_best_episodes")
 
 # `--algo ppo` without a preset starts from SB3's PPO defaults: 64x64 tanh, lr 3e-4.

@@ -10,7 +10,11 @@ On the update clock u (``sr_start``, ``sr_every``, ``is_start``, ``is_stop`` cou
    min(pi_old / pi_sym, is_clip); ``is_ratio='behaviour'``: the behaviour log-probabilities
    take the place of log pi_old (ratio pi_theta / pi_sym, for A < 0 also capped at
    ``is_clip``, dual clip); discrete: a ~ pi_sym(.|s); Box: a = mu_sym(s) + sigma_theta(s) z, plain
-   Gaussian noise with the network's std (gSDE: its marginal std at s) (docs/choices.md);
+   Gaussian noise with the network's std (gSDE: its marginal std at s) (docs/choices.md).
+   ``is_data='states'``: the rollout of u is the network's, as in PPO, and after the update
+   the formula, with the same behaviour, drives fresh episodes (env seeds from the run's seed
+   and u) for ``sr_states`` extra env steps whose states take the rollout's place in the fit
+   window (DAgger's data: the network is PPO's, the formula fits on its own states);
 3. after the update, if u >= sr_start and u % sr_every == 0: one fit per output on the raw
    states of the latest rollouts (at least ``sr_states`` of them), targets pi_theta(k|s)
    (discrete) or the mean action mu_theta(s) (Box). Formulas read **raw** observations (the
@@ -21,6 +25,7 @@ On the update clock u (``sr_start``, ``sr_every``, ``is_start``, ``is_stop`` cou
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +34,7 @@ import torch
 
 from sreinforce.algorithms.formulas import return_selector, return_tuner
 from sreinforce.algorithms.ppo import PPO
+from sreinforce.algorithms.rollout import episode_seed, rollout
 from sreinforce.algorithms.rundir import RunDir
 from sreinforce.config import regressor_params
 from sreinforce.distill import Distiller, Fit, Schedule
@@ -36,6 +42,9 @@ from sreinforce.policies.actor_critic import LOG_2PI, categorical_draw
 from sreinforce.policies.symbolic import SymbolicPolicy, load_policy
 from sreinforce.runio import write_json
 from sreinforce.symbolic.expression import Expression
+
+FORMULA_EPISODES = 7_000_000
+"""Episode numbers of is_data='states' formula episodes start here (episode_seed)."""
 
 
 class SPPO(PPO):
@@ -61,6 +70,10 @@ class SPPO(PPO):
             select=return_selector(c, self.make_env, self._make_symbolic),
             tune=return_tuner(c, self.make_env, self._make_symbolic))
         self.is_rollouts = 0
+        self.formula_steps = 0
+        """Env steps of the formula's own episodes (is_data='states'), beyond ``steps``."""
+        self._formula_due: int | None = None
+        self._formula_env: Any = None
 
     @property
     def symbolic_policy(self) -> SymbolicPolicy | None:
@@ -88,6 +101,9 @@ class SPPO(PPO):
         self.distiller.install_due(update)
         if self.schedule.samples_from_formula_at(update) and self.distiller.policy is not None:
             self.is_rollouts += 1
+            if self.config.is_data == "states":
+                self._formula_due = update  # its episodes run after the network's update
+                return "nn"
             return "sym"
         return "nn"
 
@@ -119,6 +135,39 @@ class SPPO(PPO):
         logp = (-0.5 * z * z - np.log(std)).sum(1) - 0.5 * LOG_2PI * self.n_out
         return (mean + std * z).astype(np.float32), logp
 
+    def _formula_states(self, update: int) -> np.ndarray:
+        """is_data='states': the raw states of fresh formula episodes, ``sr_states`` of them
+        (the last episode cut short there); episode i of update u resets with
+        ``episode_seed(seed, FORMULA_EPISODES + 1000 u + i)`` and draws from its own stream,
+        so the network's rollouts and RNG are PPO's."""
+        c = self.config
+        if self._formula_env is None:
+            self._formula_env = self.make_env()
+        learner = self
+
+        class Behaviour:  # the formula rollouts' behaviour, one observation at a time
+            def sample(self, obs: np.ndarray, rng: np.random.Generator) -> tuple[Any, float]:
+                raw = np.asarray(obs, dtype=np.float32)[None]
+                a, logp = learner._act_sym(raw, learner.obs_norm(raw), rng)
+                return a[0], float(logp[0])
+
+            def greedy(self, obs: np.ndarray) -> Any:
+                raise NotImplementedError
+
+        start = time.perf_counter()
+        states, n, i = [], 0, 0
+        while n < c.sr_states:
+            traj = rollout(self._formula_env, Behaviour(),
+                           episode_seed(c.seed, FORMULA_EPISODES + 1000 * update + i),
+                           np.random.default_rng([c.seed, update, i, 17]),
+                           where=f"the formula episode {i} of update {update}")
+            states.append(traj.obs)
+            n += traj.length
+            i += 1
+        self.formula_steps += n
+        self.time_split["sr"] += time.perf_counter() - start
+        return np.concatenate(states)[: c.sr_states]
+
     def _env_sampler(self, sampler: str, env: int) -> str:
         k = self.config.is_envs
         return "nn" if sampler == "sym" and 0 < k <= env else sampler
@@ -140,7 +189,10 @@ class SPPO(PPO):
     def _after_update(self, update: int, batch: dict[str, Any]) -> None:
         c = self.config
         raw = batch["raw"]
-        if len(raw) > c.sr_states:  # one rollout holds more than a fit needs
+        if self._formula_due == update:
+            self._formula_due = None
+            raw = self._formula_states(update)
+        elif len(raw) > c.sr_states:  # one rollout holds more than a fit needs
             rng = np.random.default_rng([c.seed, update, 13])
             raw = raw[np.sort(rng.choice(len(raw), c.sr_states, replace=False))]
         self.distiller.observe(raw)
@@ -161,11 +213,13 @@ class SPPO(PPO):
         self.distiller.log = None
 
     def _extra_state(self) -> dict[str, Any]:
-        return {"distiller": self.distiller.state_dict(), "is_rollouts": self.is_rollouts}
+        return {"distiller": self.distiller.state_dict(), "is_rollouts": self.is_rollouts,
+                "formula_steps": self.formula_steps}
 
     def _restore_extra(self, extra: dict[str, Any]) -> None:
         self.distiller.load_state_dict(extra["distiller"])
         self.is_rollouts = int(extra["is_rollouts"])
+        self.formula_steps = int(extra.get("formula_steps", 0))  # 0: a checkpoint before it
 
     def policy(self, kind: str = "nn") -> Any:
         if kind == "symbolic":
@@ -187,10 +241,18 @@ class SPPO(PPO):
             out["symbolic_eval_greedy"] = self.evaluate(greedy=True, policy=policy)
             out["expressions"] = {k: str(e) for k, e in policy.expressions.items()}
         out.update(sr_seconds=self.distiller.seconds, sr_fits=self.distiller.fitted,
-                   is_rollouts=self.is_rollouts)
+                   is_rollouts=self.is_rollouts,
+                   **({"formula_steps": self.formula_steps}
+                      if self.config.is_data == "states" else {}))
         if self.distiller.tuned is not None:
             out["sr_tune"] = self.distiller.tuned
         return out
+
+    def close(self) -> None:
+        if self._formula_env is not None:
+            self._formula_env.close()
+            self._formula_env = None
+        super().close()
 
     def save(self, out_dir: str | Path | None = None) -> None:
         super().save(out_dir)
