@@ -394,7 +394,7 @@ def test_s_ppo_formula_states_leave_the_network_ppo(tmp_path):
         tmp_path / "s" / "metrics.csv").read_bytes()
     assert s.is_rollouts == 4  # updates 6, 8, 10, 12
     summary = json.loads((tmp_path / "s" / "summary.json").read_text())
-    assert summary["formula_steps"] == s.formula_steps >= 4 * 300
+    assert summary["formula_steps"] == s.formula_steps == 4 * 300  # the last episode cut
     assert summary["steps"] == ppo.steps  # the network's env steps, without the formula's
     # updates 6, 8, 10, 12 hand the fit 300 formula states (fresh episodes: a reset state
     # first), the others the network's rollout of 8 envs x 32 steps

@@ -62,8 +62,9 @@ def clip_action(action: Any, low: np.ndarray, high: np.ndarray) -> np.ndarray:
 
 def rollout(env: gym.Env, policy: RolloutPolicy, env_seed: int | None,
             rng: np.random.Generator | None, greedy: bool = False,
-            where: str = "episode") -> Trajectory:
-    """One episode. Box actions are clipped to the space for the env; the stored action is not.
+            where: str = "episode", max_steps: int | None = None) -> Trajectory:
+    """One episode, or its first ``max_steps`` steps (then ``truncated``). Box actions are
+    clipped to the space for the env; the stored action is not.
 
     Raises ``UserError`` if the env returns a non-finite observation or reward.
     """
@@ -84,7 +85,7 @@ def rollout(env: gym.Env, policy: RolloutPolicy, env_seed: int | None,
         actions.append(action)
         rewards.append(reward)
         logps.append(logp)
-        done = terminated or truncated
+        done = terminated or truncated or len(rewards) == max_steps
     traj = Trajectory(np.asarray(states, dtype=np.float32), np.asarray(actions),
                       np.asarray(rewards, dtype=np.float64), np.asarray(logps, dtype=np.float64),
                       truncated=not terminated, last_obs=np.asarray(obs, dtype=np.float32))

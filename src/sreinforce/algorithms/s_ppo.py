@@ -136,8 +136,8 @@ class SPPO(PPO):
         return (mean + std * z).astype(np.float32), logp
 
     def _formula_states(self, update: int) -> np.ndarray:
-        """is_data='states': the raw states of fresh formula episodes, ``sr_states`` of them
-        (the last episode cut short there); episode i of update u resets with
+        """is_data='states': the raw states of fresh formula episodes, ``sr_states`` env steps
+        in all (the last episode stops there); episode i of update u resets with
         ``episode_seed(seed, FORMULA_EPISODES + 1000 u + i)`` and draws from its own stream,
         so the network's rollouts and RNG are PPO's."""
         c = self.config
@@ -160,13 +160,14 @@ class SPPO(PPO):
             traj = rollout(self._formula_env, Behaviour(),
                            episode_seed(c.seed, FORMULA_EPISODES + 1000 * update + i),
                            np.random.default_rng([c.seed, update, i, 17]),
-                           where=f"the formula episode {i} of update {update}")
+                           where=f"the formula episode {i} of update {update}",
+                           max_steps=c.sr_states - n)
             states.append(traj.obs)
             n += traj.length
             i += 1
         self.formula_steps += n
         self.time_split["sr"] += time.perf_counter() - start
-        return np.concatenate(states)[: c.sr_states]
+        return np.concatenate(states)
 
     def _env_sampler(self, sampler: str, env: int) -> str:
         k = self.config.is_envs
