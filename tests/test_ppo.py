@@ -388,7 +388,7 @@ def test_s_ppo_formula_states_leave_the_network_ppo(tmp_path):
     observe = s.distiller.observe
     s.distiller.observe = lambda X: (seen.append(np.array(X)), observe(X))
     s.learn(out=tmp_path / "s", progress=False)
-    for a, b in zip(ppo.net.state_dict().values(), s.net.state_dict().values()):
+    for a, b in zip(ppo.net.state_dict().values(), s.net.state_dict().values(), strict=True):
         assert torch.equal(a, b)
     assert (tmp_path / "ppo" / "metrics.csv").read_bytes() == (
         tmp_path / "s" / "metrics.csv").read_bytes()
