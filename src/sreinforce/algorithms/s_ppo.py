@@ -38,6 +38,7 @@ from sreinforce.algorithms.rollout import episode_seed, rollout
 from sreinforce.algorithms.rundir import RunDir
 from sreinforce.config import regressor_params
 from sreinforce.distill import Distiller, Fit, Schedule
+from sreinforce.errors import UserError
 from sreinforce.policies.actor_critic import LOG_2PI, categorical_draw
 from sreinforce.policies.symbolic import SymbolicPolicy, load_policy
 from sreinforce.runio import write_json
@@ -45,6 +46,21 @@ from sreinforce.symbolic.expression import Expression
 
 FORMULA_EPISODES = 7_000_000
 """Episode numbers of is_data='states' formula episodes start here (episode_seed)."""
+
+
+class _Behaviour:
+    """A formula rollout's behaviour (`SPPO._act_sym`), one observation at a time."""
+
+    def __init__(self, learner: SPPO) -> None:
+        self.learner = learner
+
+    def sample(self, obs: np.ndarray, rng: np.random.Generator) -> tuple[Any, float]:
+        raw = np.asarray(obs, dtype=np.float32)[None]
+        a, logp = self.learner._act_sym(raw, self.learner.obs_norm(raw), rng)
+        return a[0], float(logp[0])
+
+    def greedy(self, obs: np.ndarray) -> Any:
+        raise NotImplementedError("formula episodes sample (is_data='states')")
 
 
 class SPPO(PPO):
@@ -143,21 +159,14 @@ class SPPO(PPO):
         c = self.config
         if self._formula_env is None:
             self._formula_env = self.make_env()
-        learner = self
-
-        class Behaviour:  # the formula rollouts' behaviour, one observation at a time
-            def sample(self, obs: np.ndarray, rng: np.random.Generator) -> tuple[Any, float]:
-                raw = np.asarray(obs, dtype=np.float32)[None]
-                a, logp = learner._act_sym(raw, learner.obs_norm(raw), rng)
-                return a[0], float(logp[0])
-
-            def greedy(self, obs: np.ndarray) -> Any:
-                raise NotImplementedError
-
+        behaviour = _Behaviour(self)
         start = time.perf_counter()
         states, n, i = [], 0, 0
         while n < c.sr_states:
-            traj = rollout(self._formula_env, Behaviour(),
+            if i == 1000:  # episode numbers of update u + 1 start at 1000 (u + 1)
+                raise UserError(f"--is-data states: 1000 formula episodes gave {n} of the "
+                                f"{c.sr_states} states a fit needs; lower --sr-states")
+            traj = rollout(self._formula_env, behaviour,
                            episode_seed(c.seed, FORMULA_EPISODES + 1000 * update + i),
                            np.random.default_rng([c.seed, update, i, 17]),
                            where=f"the formula episode {i} of update {update}",
