@@ -380,10 +380,15 @@ def test_s_ppo_formula_states_leave_the_network_ppo(tmp_path):
     kw = dict(total_steps=4096, sr_start=4, sr_every=2, is_start=6, is_stop=12,
               sr_population=60, sr_warm_population=30, sr_generations=2, eval_episodes=2,
               sr_sync=True, sr_tune_evaluations=0, sr_select_episodes=0, sr_states=300,
-              checkpoint_every=1)
+              checkpoint_every=1, anneal_lr=False, anneal_clip=False)  # (the budgets differ)
     ppo = PPO.from_preset("ppo-cartpole", seed=1, **kw)
     ppo.learn(out=tmp_path / "ppo", progress=False)
+    # total_steps counts the formula's steps too: 16 rollouts of 256 and 4 x 300 formula
+    # steps pass 4096 after 12 updates (12 x 256 + 4 x 300 = 4272 >= 4096 > 11 x 256 + 1200)
+    assert SPPO.from_preset("ppo-cartpole", seed=1, is_data="states", **kw).total_updates == 12
+    kw["total_steps"] = 16 * 256 + 4 * 300  # the PPO run's 16 updates and the formula's
     s = SPPO.from_preset("ppo-cartpole", seed=1, is_data="states", **kw)
+    assert s.total_updates == 16 and s.remaining() == kw["total_steps"]
     seen = []  # what the fit window received, update by update
     observe = s.distiller.observe
     s.distiller.observe = lambda X: (seen.append(np.array(X)), observe(X))
@@ -403,8 +408,9 @@ def test_s_ppo_formula_states_leave_the_network_ppo(tmp_path):
     assert all(np.abs(seen[u - 1][0]).max() <= 0.05 for u in (6, 8, 10, 12))
     cut = tmp_path / "cut"
     SPPO.from_preset("ppo-cartpole", seed=1, is_data="states", **kw).learn(
-        2048, out=cut, progress=False)
+        8 * 256 + 2 * 300, out=cut, progress=False)  # updates 1-8, formula updates 6 and 8
     agent = SPPO.resume(cut)
+    assert agent.update == 8 and agent.remaining() == 8 * 256 + 2 * 300
     agent.learn(agent.remaining(), out=cut, progress=False)
     assert agent.formula_steps == s.formula_steps
     # (sr_fits.csv differs in one row by design: the cut call's end installs fit 8 before

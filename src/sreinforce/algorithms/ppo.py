@@ -28,7 +28,6 @@ unfinished episode (replayed on resume, vec_env.py).
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -124,7 +123,19 @@ class PPO(Learner):
     @property
     def total_updates(self) -> int:
         """``total_steps`` rounded up to whole rollouts."""
-        return math.ceil(self.config.total_steps / self.rollout_steps)
+        return self._updates_for(self.config.total_steps, 1)
+
+    def _update_steps(self, update: int) -> int:
+        """Env steps update ``update`` takes (S-PPO's formula episodes add theirs)."""
+        return self.rollout_steps
+
+    def _updates_for(self, steps: int, first: int) -> int:
+        """How many updates from ``first`` on take ``steps`` env steps (rounded up)."""
+        k, taken = 0, 0
+        while taken < steps:
+            taken += self._update_steps(first + k)
+            k += 1
+        return k
 
     # --- hooks (S-PPO overrides them) ----------------------------------------------------
     def _sampler(self, update: int) -> str:
@@ -318,8 +329,8 @@ class PPO(Learner):
         n = self.config.total_steps if total_steps is None else int(total_steps)
         if n <= 0:
             raise UserError(f"total_steps must be > 0, got {n}")
-        updates = math.ceil(n / self.rollout_steps)
         self._resume_last()
+        updates = self._updates_for(n, self.update + 1)
         self._train(self.update + 1, self.update + updates, out, force, progress, callback,
                     self._step)
         return self
@@ -400,7 +411,7 @@ class PPO(Learner):
 
     def remaining(self) -> int:
         """Env steps left to the config's total (whole rollouts)."""
-        return max(0, self.total_updates - self.update) * self.rollout_steps
+        return sum(self._update_steps(u) for u in range(self.update + 1, self.total_updates + 1))
 
     # --- results -------------------------------------------------------------------------
     def policy(self, kind: str = "nn") -> Any:

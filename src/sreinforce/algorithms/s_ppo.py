@@ -151,6 +151,16 @@ class SPPO(PPO):
         logp = (-0.5 * z * z - np.log(std)).sum(1) - 0.5 * LOG_2PI * self.n_out
         return (mean + std * z).astype(np.float32), logp
 
+    def _update_steps(self, update: int) -> int:
+        """is_data='states': a formula update also takes ``sr_states`` formula env steps, and
+        ``total_steps`` counts them (every env step the run takes, as SB3 counts)."""
+        extra = (self.config.is_data == "states"
+                 and self.schedule.samples_from_formula_at(update))
+        return self.rollout_steps + (self.config.sr_states if extra else 0)
+
+    def schedules(self, steps: int) -> tuple[float, float]:
+        return super().schedules(steps + self.formula_steps)
+
     def _formula_states(self, update: int) -> np.ndarray:
         """is_data='states': the raw states of fresh formula episodes, ``sr_states`` env steps
         in all (the last episode stops there); episode i of update u resets with
