@@ -214,8 +214,9 @@ class Config:
     is_data: str = _help("S-PPO: what a formula rollout is for: 'update' = it takes the place "
                          "of the network's rollout and enters PPO's update with its IS weights; "
                          "'states' = the network collects and updates as PPO does, and the "
-                         "formula drives sr_states extra env steps on fresh episodes whose "
-                         "states feed that update's fit only (DAgger's data, no IS)",
+                         "formula drives sr_states more env steps (total_steps counts them) "
+                         "on fresh episodes whose states feed that update's fit only (DAgger's "
+                         "data, no IS)",
                          default="update")
     keep_best_every: int = _help("PPO: every N updates and at the last, the greedy network's "
                                  "return on keep_best_episodes validation episodes (env seeds "
