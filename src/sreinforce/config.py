@@ -530,7 +530,8 @@ PRESETS.update({
     "ppo-acrobot": dict(_PPO, env="Acrobot-v1", total_steps=1_000_000, n_envs=16, n_steps=256,
                         gae_lambda=0.94, gamma=0.99, n_epochs=4, ent_coef=0.0,
                         normalize_obs=True, normalize_reward=True, sr_start=60, sr_every=10,
-                        is_start=80, is_stop=200, sr_functions=("add", "sub", "mul", "div",
+                        is_start=80, is_stop=200, is_data="states",
+                        sr_functions=("add", "sub", "mul", "div",
                                                                 "cos"),
                         sr_tune_validation_episodes=100,
                         final_distill_weights="viper", final_distill_val_episodes=100,
@@ -568,7 +569,7 @@ PRESET_NOTES = {
     "ppo-cartpole": "zoo PPO CartPole-v1: 8 envs x 32 steps, batch 256, 20 epochs, lin lr "
                     "1e-3 and clip 0.2, gamma 0.98, lambda 0.8, 1e5 steps",
     "ppo-acrobot": "zoo PPO Acrobot-v1: normalize, 16 envs x 256 steps, 4 epochs, lambda 0.94, "
-                   "1e6 steps",
+                   "1e6 steps; S-PPO's formula episodes feed its fits only (is_data states)",
     "ppo-lunarlander": "zoo PPO LunarLanderContinuous-v2 row on -v3: 16 envs x 1024 steps, "
                        "batch 64, 4 epochs, gamma 0.999, lambda 0.98, ent 0.01, 1e6 steps",
     "ppo-pendulum": "zoo PPO Pendulum-v1: 4 envs x 1024 steps, lr 1e-3, gamma 0.9, 10 epochs, "
