@@ -144,6 +144,10 @@ def test_ppo_learns_cartpole_and_is_deterministic(tmp_path):
      "is_data must be update or states"),
     (["--preset", "ppo-acrobot", "--algo", "s-ppo", "--is-data", "states", "--is-envs", "4"],
      "is_envs applies to is_data=update only"),
+    (["--preset", "ppo-acrobot", "--algo", "s-ppo", "--is-states", "4096"],
+     "is_states must be in 0..sr_states (2048)"),
+    (["--preset", "ppo-lunarlander", "--algo", "s-ppo", "--is-states", "512"],
+     "is_states applies to is_data=states only"),
 ])
 def test_bad_ppo_input_is_one_line_exit_2(argv, needle, tmp_path, capsys):
     assert main(["train", *argv, "--out", str(tmp_path / "r"), "--quiet"]) == 2
@@ -406,6 +410,26 @@ def test_s_ppo_formula_states_leave_the_network_ppo(tmp_path):
     assert [len(X) for X in seen] == [300 if u in (6, 8, 10, 12) else 256
                                       for u in range(1, 17)]
     assert all(np.abs(seen[u - 1][0]).max() <= 0.05 for u in (6, 8, 10, 12))
+    # is_states=100: 100 formula steps per formula update, topped up to 300 with 200 of the
+    # rollout's 256 states; the network is still PPO's
+    kw100 = dict(kw, total_steps=16 * 256 + 4 * 100, is_states=100)
+    assert SPPO.from_preset("ppo-cartpole", seed=1, is_data="states", **kw100
+                            ).total_updates == 16
+    s100 = SPPO.from_preset("ppo-cartpole", seed=1, is_data="states", **kw100)
+    seen100 = []
+    observe100 = s100.distiller.observe
+    s100.distiller.observe = lambda X: (seen100.append(np.array(X)), observe100(X))
+    s100.learn(progress=False)
+    for a, b in zip(ppo.net.state_dict().values(), s100.net.state_dict().values(), strict=True):
+        assert torch.equal(a, b)
+    assert s100.formula_steps == 4 * 100
+    assert [len(X) for X in seen100] == [300 if u in (6, 8, 10, 12) else 256
+                                         for u in range(1, 17)]
+    assert all(np.abs(seen100[u - 1][200]).max() <= 0.05 for u in (6, 8, 10, 12))
+    # update 6 drives fit 4's formula in both runs (fit 6 on differs): the same episodes, cut
+    # at 100 steps, after 200 of the rollout's states
+    np.testing.assert_array_equal(seen100[5][200:], seen[5][:100])
+    assert not np.array_equal(seen100[5][:200], seen[5][:200])
     cut = tmp_path / "cut"
     SPPO.from_preset("ppo-cartpole", seed=1, is_data="states", **kw).learn(
         8 * 256 + 2 * 300, out=cut, progress=False)  # updates 1-8, formula updates 6 and 8

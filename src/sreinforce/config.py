@@ -218,6 +218,10 @@ class Config:
                          "on fresh episodes whose states feed that update's fit only (DAgger's "
                          "data, no IS)",
                          default="update")
+    is_states: int = _help("S-PPO is_data='states': formula env steps per formula update "
+                           "(0 = sr_states); below sr_states the fit window tops them up with "
+                           "a sample of that update's rollout (the network's states)",
+                           default=0)
     keep_best_every: int = _help("PPO: every N updates and at the last, the greedy network's "
                                  "return on keep_best_episodes validation episodes (env seeds "
                                  "20000+i); the run ends with the best of these networks "
@@ -394,6 +398,10 @@ class Config:
              f"is_data must be update or states, got '{self.is_data}'"),
             (self.is_data == "update" or self.is_envs == 0,
              "is_envs applies to is_data=update only: drop one of them"),
+            (0 <= self.is_states <= self.sr_states,
+             f"is_states must be in 0..sr_states ({self.sr_states}), got {self.is_states}"),
+            (self.is_data == "states" or self.is_states == 0,
+             "is_states applies to is_data=states only: add --is-data states or drop it"),
             (self.sde_sample_freq == -1 or self.sde_sample_freq >= 1,
              f"sde_sample_freq must be -1 or >= 1, got {self.sde_sample_freq}"),
             (self.activation in ("tanh", "relu"), "PPO's activation must be tanh or relu"),
@@ -466,8 +474,8 @@ PPO_FIELDS = ("total_steps", "n_envs", "vector_env", "n_steps", "batch_size", "n
               "gae_lambda", "clip_range", "anneal_clip", "clip_range_vf", "vf_coef",
               "max_grad_norm", "normalize_advantage", "target_kl", "normalize_obs",
               "normalize_reward", "clip_obs", "log_std_init", "ortho_init", "use_sde",
-              "sde_sample_freq", "is_ratio", "sr_states", "is_envs", "is_data", "keep_best_every",
-              "keep_best_episodes")
+              "sde_sample_freq", "is_ratio", "sr_states", "is_envs", "is_data", "is_states",
+              "keep_best_every", "keep_best_episodes")
 
 # `--algo ppo` without a preset starts from SB3's PPO defaults: 64x64 tanh, lr 3e-4.
 PPO_DEFAULTS: dict[str, Any] = dict(hidden=(64, 64), activation="tanh", lr=3e-4, gamma=0.99,

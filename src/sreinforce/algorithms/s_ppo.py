@@ -15,6 +15,8 @@ On the update clock u (``sr_start``, ``sr_every``, ``is_start``, ``is_stop`` cou
    the formula, with the same behaviour, drives fresh episodes (env seeds from the run's seed
    and u) for ``sr_states`` extra env steps whose states take the rollout's place in the fit
    window (DAgger's data: the network is PPO's, the formula fits on its own states);
+   ``is_states`` < ``sr_states`` runs fewer formula steps and tops the window up with a
+   sample of the rollout;
 3. after the update, if u >= sr_start and u % sr_every == 0: one fit per output on the raw
    states of the latest rollouts (at least ``sr_states`` of them), targets pi_theta(k|s)
    (discrete) or the mean action mu_theta(s) (Box). Formulas read **raw** observations (the
@@ -156,14 +158,20 @@ class SPPO(PPO):
         ``total_steps`` counts them (every env step the run takes, as SB3 counts)."""
         extra = (self.config.is_data == "states"
                  and self.schedule.samples_from_formula_at(update))
-        return self.rollout_steps + (self.config.sr_states if extra else 0)
+        return self.rollout_steps + (self._formula_budget if extra else 0)
+
+    @property
+    def _formula_budget(self) -> int:
+        """is_data='states': the formula's env steps per formula update."""
+        return self.config.is_states or self.config.sr_states
 
     def schedules(self, steps: int) -> tuple[float, float]:
         return super().schedules(steps + self.formula_steps)
 
     def _formula_states(self, update: int) -> np.ndarray:
-        """is_data='states': the raw states of fresh formula episodes, ``sr_states`` env steps
-        in all (the last episode stops there); episode i of update u resets with
+        """is_data='states': the raw states of fresh formula episodes, ``is_states`` (or
+        ``sr_states``) env steps in all (the last episode stops there); episode i of update u
+        resets with
         ``episode_seed(seed, FORMULA_EPISODES + 1000 u + i)`` and draws from its own stream,
         so the network's rollouts and RNG are PPO's."""
         c = self.config
@@ -171,16 +179,17 @@ class SPPO(PPO):
             self._formula_env = self.make_env()
         behaviour = _Behaviour(self)
         start = time.perf_counter()
-        states, n, i = [], 0, 0
-        while n < c.sr_states:
+        states, n, i, budget = [], 0, 0, self._formula_budget
+        while n < budget:
             if i == 1000:  # episode numbers of update u + 1 start at 1000 (u + 1)
                 raise UserError(f"--is-data states: 1000 formula episodes gave {n} of the "
-                                f"{c.sr_states} states a fit needs; lower --sr-states")
+                                f"{budget} states a fit needs; lower --sr-states or "
+                                f"--is-states")
             traj = rollout(self._formula_env, behaviour,
                            episode_seed(c.seed, FORMULA_EPISODES + 1000 * update + i),
                            np.random.default_rng([c.seed, update, i, 17]),
                            where=f"the formula episode {i} of update {update}",
-                           max_steps=c.sr_states - n)
+                           max_steps=budget - n)
             states.append(traj.obs)
             n += traj.length
             i += 1
@@ -208,13 +217,16 @@ class SPPO(PPO):
 
     def _after_update(self, update: int, batch: dict[str, Any]) -> None:
         c = self.config
-        raw = batch["raw"]
+        raw, formula = batch["raw"], None
         if self._formula_due == update:
             self._formula_due = None
-            raw = self._formula_states(update)
-        elif len(raw) > c.sr_states:  # one rollout holds more than a fit needs
+            formula = self._formula_states(update)
+        keep = c.sr_states - (0 if formula is None else len(formula))  # network states
+        if len(raw) > keep:  # one rollout holds more than a fit needs
             rng = np.random.default_rng([c.seed, update, 13])
-            raw = raw[np.sort(rng.choice(len(raw), c.sr_states, replace=False))]
+            raw = raw[np.sort(rng.choice(len(raw), keep, replace=False))]
+        if formula is not None:  # is_states < sr_states: the rollout's sample, then these
+            raw = np.concatenate([raw, formula]) if keep else formula
         self.distiller.observe(raw)
         if self.schedule.fits_at(update):
             self.distiller.fit(update)
