@@ -5,7 +5,10 @@ seeds 0-9, paired, for the default preset and for each variant run on the same s
 
 Each DIR is a `sreinforce experiment` directory (ppo-acrobot/<algo>/seedN inside); a seed is
 read from the first DIR of its list that holds it (a finished run: summary.json). PPO, the
-reference of the pairing, needs every seed; a variant is paired on the seeds it has."""
+reference of the pairing, needs every seed; a variant is paired on the seeds it has. Groups
+already in summary.json are kept (a NAME given again is remade), and without PPO=DIR the
+reference is summary.json's PPO group, so a variant can be added after its runs' directories
+are gone."""
 
 import json
 import math
@@ -41,10 +44,14 @@ for arg in sys.argv[1:]:
 algo = {name: "ppo" if name == "PPO" else "s-ppo" for name in groups}
 runs = {name: {s: r for s in SEEDS if (r := read(dirs, algo[name], s))}
         for name, dirs in groups.items()}
-if len(runs["PPO"]) < len(SEEDS):
+SUMMARY = Path(__file__).parent / "summary.json"
+kept = json.loads(SUMMARY.read_text())["groups"] if SUMMARY.exists() else {}
+if "PPO" not in runs and "PPO" in kept:
+    runs = {"PPO": {r["seed"]: r for r in kept["PPO"]["runs"]}} | runs
+if len(runs.get("PPO", {})) < len(SEEDS):
     raise SystemExit("PPO needs seeds 0-9")
 ref = {s: r["network"] for s, r in runs["PPO"].items()}
-out = {"seeds": list(SEEDS), "groups": {}}
+out = {"seeds": list(SEEDS), "groups": {k: v for k, v in kept.items() if k not in runs}}
 for name, by_seed in runs.items():
     seeds = sorted(by_seed)
     rows = [dict(by_seed[s], seed=s) for s in seeds]
@@ -67,4 +74,6 @@ for name, by_seed in runs.items():
             line += f" (seeds 0-4: {p5['mean']:+.2f} +- {p5['se']:.2f})"
     out["groups"][name] = g
     print(line)
-(Path(__file__).parent / "summary.json").write_text(json.dumps(out, indent=2) + "\n")
+order = [*kept, *(n for n in runs if n not in kept)]
+out["groups"] = {k: out["groups"][k] for k in order}
+SUMMARY.write_text(json.dumps(out, indent=2) + "\n")
