@@ -148,6 +148,10 @@ def test_ppo_learns_cartpole_and_is_deterministic(tmp_path):
      "is_states must be in 0..sr_states (2048)"),
     (["--preset", "ppo-lunarlander", "--algo", "s-ppo", "--is-states", "512"],
      "is_states applies to is_data=states only"),
+    (["--preset", "ppo-acrobot", "--algo", "s-ppo", "--is-keep", "-1"],
+     "is_keep must be >= 0"),
+    (["--preset", "ppo-lunarlander", "--algo", "s-ppo", "--is-keep", "20"],
+     "is_keep applies to is_data=states only"),
 ])
 def test_bad_ppo_input_is_one_line_exit_2(argv, needle, tmp_path, capsys):
     assert main(["train", *argv, "--out", str(tmp_path / "r"), "--quiet"]) == 2
@@ -441,3 +445,51 @@ def test_s_ppo_formula_states_leave_the_network_ppo(tmp_path):
     # update 9's held-out states exist, as every call's end does)
     for name in ("metrics.csv", "policy.json"):
         assert (cut / name).read_bytes() == (tmp_path / "s" / name).read_bytes()
+
+
+def test_s_ppo_is_keep_aggregates_the_formulas_states(tmp_path):
+    """is_keep: a formula update's states stay in the fit windows of the next is_keep
+    updates (newest first, at most sr_states, the rollout's sample tops up); the network is
+    still PPO's, and a run resumed between formula updates gives the same bytes."""
+    from sreinforce.algorithms.s_ppo import SPPO
+
+    kw = dict(total_steps=16 * 256 + 4 * 100, sr_start=4, sr_every=2, is_start=6, is_stop=12,
+              sr_population=60, sr_warm_population=30, sr_generations=2, eval_episodes=2,
+              sr_sync=True, sr_tune_evaluations=0, sr_select_episodes=0, sr_states=300,
+              checkpoint_every=1, anneal_lr=False, anneal_clip=False, is_data="states",
+              is_states=100)
+    runs = {}
+    for keep in (0, 4):
+        agent = SPPO.from_preset("ppo-cartpole", seed=1, is_keep=keep, **kw)
+        seen = []
+        observe = agent.distiller.observe
+        agent.distiller.observe = lambda X, seen=seen, observe=observe: (
+            seen.append(np.array(X)), observe(X))
+        agent.learn(out=tmp_path / f"k{keep}", progress=False)
+        runs[keep] = agent, seen
+    (k0, seen0), (k4, seen4) = runs[0], runs[4]
+    for a, b in zip(k0.net.state_dict().values(), k4.net.state_dict().values(), strict=True):
+        assert torch.equal(a, b)  # the network never sees the formula's states
+    assert k0.formula_steps == k4.formula_steps == 4 * 100
+    assert [len(X) for X in seen4] == [300 if u % 2 == 0 and u >= 6 else 256
+                                       for u in range(1, 17)]
+    own = {u: seen0[u - 1][200:] for u in (6, 8, 10, 12)}  # is_keep=0: 200 rollout + 100 own
+    # the formula update at 6 is the same in both runs (fit 4's formula, the same episodes)
+    np.testing.assert_array_equal(seen4[5][200:], own[6])
+    # update 8: own states of 6 and 8, oldest first, after 100 of the rollout's states
+    assert np.abs(seen4[7][100]).max() <= 0.05 and np.abs(seen4[7][200]).max() <= 0.05
+    np.testing.assert_array_equal(seen4[7][100:200], seen4[5][200:])
+    # fit 14, past is_stop: the formula states of 10 and 12 (14 - 10 <= 4), none of 8;
+    # fit 16: those of 12 only
+    assert np.abs(seen4[13][100]).max() <= 0.05 and np.abs(seen4[13][200]).max() <= 0.05
+    np.testing.assert_array_equal(seen4[13][200:], seen4[11][200:])
+    np.testing.assert_array_equal(seen4[15][200:], seen4[11][200:])
+    assert not np.array_equal(seen4[15][100:200], seen4[9][200:])
+    cut = tmp_path / "cut"
+    SPPO.from_preset("ppo-cartpole", seed=1, is_keep=4, **kw).learn(
+        9 * 256 + 2 * 100, out=cut, progress=False)  # updates 1-9: 6 and 8 still kept
+    agent = SPPO.resume(cut)
+    assert agent.update == 9 and [u for u, _ in agent._own] == [6, 8]
+    agent.learn(agent.remaining(), out=cut, progress=False)
+    for name in ("metrics.csv", "policy.json"):
+        assert (cut / name).read_bytes() == (tmp_path / "k4" / name).read_bytes()

@@ -222,6 +222,11 @@ class Config:
                            "(0 = sr_states); below sr_states the fit window tops them up with "
                            "a sample of that update's rollout (the network's states)",
                            default=0)
+    is_keep: int = _help("S-PPO is_data='states': a formula update's states stay in the fit "
+                         "window of every fit for this many updates after it (DAgger's "
+                         "aggregation: newest first, at most sr_states in all, the rollout's "
+                         "sample tops up the rest; targets are the network's at the fit); "
+                         "0 = the update that collected them only", default=0)
     keep_best_every: int = _help("PPO: every N updates and at the last, the greedy network's "
                                  "return on keep_best_episodes validation episodes (env seeds "
                                  "20000+i); the run ends with the best of these networks "
@@ -402,6 +407,9 @@ class Config:
              f"is_states must be in 0..sr_states ({self.sr_states}), got {self.is_states}"),
             (self.is_data == "states" or self.is_states == 0,
              "is_states applies to is_data=states only: add --is-data states or drop it"),
+            (self.is_keep >= 0, f"is_keep must be >= 0, got {self.is_keep}"),
+            (self.is_data == "states" or self.is_keep == 0,
+             "is_keep applies to is_data=states only: add --is-data states or drop it"),
             (self.sde_sample_freq == -1 or self.sde_sample_freq >= 1,
              f"sde_sample_freq must be -1 or >= 1, got {self.sde_sample_freq}"),
             (self.activation in ("tanh", "relu"), "PPO's activation must be tanh or relu"),
@@ -475,7 +483,7 @@ PPO_FIELDS = ("total_steps", "n_envs", "vector_env", "n_steps", "batch_size", "n
               "max_grad_norm", "normalize_advantage", "target_kl", "normalize_obs",
               "normalize_reward", "clip_obs", "log_std_init", "ortho_init", "use_sde",
               "sde_sample_freq", "is_ratio", "sr_states", "is_envs", "is_data", "is_states",
-              "keep_best_every", "keep_best_episodes")
+              "is_keep", "keep_best_every", "keep_best_episodes")
 
 # `--algo ppo` without a preset starts from SB3's PPO defaults: 64x64 tanh, lr 3e-4.
 PPO_DEFAULTS: dict[str, Any] = dict(hidden=(64, 64), activation="tanh", lr=3e-4, gamma=0.99,

@@ -16,7 +16,8 @@ On the update clock u (``sr_start``, ``sr_every``, ``is_start``, ``is_stop`` cou
    and u) for ``sr_states`` extra env steps whose states take the rollout's place in the fit
    window (DAgger's data: the network is PPO's, the formula fits on its own states);
    ``is_states`` < ``sr_states`` runs fewer formula steps and tops the window up with a
-   sample of the rollout;
+   sample of the rollout; ``is_keep`` keeps a formula update's states in the window of the
+   fits of the next is_keep updates too (DAgger's aggregation, relabelled at each fit);
 3. after the update, if u >= sr_start and u % sr_every == 0: one fit per output on the raw
    states of the latest rollouts (at least ``sr_states`` of them), targets pi_theta(k|s)
    (discrete) or the mean action mu_theta(s) (Box). Formulas read **raw** observations (the
@@ -91,6 +92,9 @@ class SPPO(PPO):
         self.formula_steps = 0
         """Env steps of the formula's own episodes (is_data='states'), beyond ``steps``."""
         self._formula_due: int | None = None
+        self._own: list[tuple[int, np.ndarray]] = []
+        """is_data='states': (update, raw states) of the formula's episodes still in the fit
+        window (``is_keep``)."""
         self._formula_env: Any = None
 
     @property
@@ -215,12 +219,31 @@ class SPPO(PPO):
         c = self.config
         return c.is_clip if sampler == "sym" and c.is_ratio == "behaviour" else 0.0
 
+    def _own_states(self, update: int) -> np.ndarray | None:
+        """is_data='states': the formula's states for the fit window of ``update``: those of
+        the formula updates of the last ``is_keep`` updates (this one's included), newest
+        first, at most ``sr_states`` (the oldest kept round cut to its first states); None
+        where none is due (a formula update's own states, or any fit within is_keep)."""
+        c = self.config
+        self._own = [(u, x) for u, x in self._own if update - u <= c.is_keep]
+        if not self._own or not (self._own[-1][0] == update or self.schedule.fits_at(update)):
+            return None
+        parts, n = [], 0
+        for _, x in reversed(self._own):
+            take = min(len(x), c.sr_states - n)
+            if take == 0:
+                break
+            parts.append(x[:take])
+            n += take
+        return np.concatenate(parts[::-1])
+
     def _after_update(self, update: int, batch: dict[str, Any]) -> None:
         c = self.config
-        raw, formula = batch["raw"], None
+        raw = batch["raw"]
         if self._formula_due == update:
             self._formula_due = None
-            formula = self._formula_states(update)
+            self._own.append((update, self._formula_states(update)))
+        formula = self._own_states(update)
         keep = c.sr_states - (0 if formula is None else len(formula))  # network states
         if len(raw) > keep:  # one rollout holds more than a fit needs
             rng = np.random.default_rng([c.seed, update, 13])
@@ -246,12 +269,14 @@ class SPPO(PPO):
 
     def _extra_state(self) -> dict[str, Any]:
         return {"distiller": self.distiller.state_dict(), "is_rollouts": self.is_rollouts,
-                "formula_steps": self.formula_steps}
+                "formula_steps": self.formula_steps,
+                "own_states": [[u, torch.from_numpy(x)] for u, x in self._own]}
 
     def _restore_extra(self, extra: dict[str, Any]) -> None:
         self.distiller.load_state_dict(extra["distiller"])
         self.is_rollouts = int(extra["is_rollouts"])
         self.formula_steps = int(extra.get("formula_steps", 0))  # 0: a checkpoint before it
+        self._own = [(int(u), x.numpy()) for u, x in extra.get("own_states", [])]
 
     def policy(self, kind: str = "nn") -> Any:
         if kind == "symbolic":
