@@ -530,6 +530,12 @@ PRESETS: dict[str, dict[str, Any]] = {
 # preset left seed 1's network at 385.6; with selection every seed's network is 500 (10
 # episodes: results/ppo/online-selection/README.md; 3 episodes: results/ppo/README.md), at
 # about 20 s more per run. On Acrobot and Pendulum selection did worse.
+# ppo-acrobot's S-PPO takes its formula's own states (is_data='states'), 352 env steps per
+# formula update (13 x 352 = 4,576 steps: 244 updates where 13 x 2048 left 238 of PPO's 245, and
+# PPO's network at 238 is 0.95 +- 0.38 below its last), with warm fits of 1000 x 10 instead of
+# 500 x 5 (the online formula of 352 states a round -80.32 -> -79.76 on ten seeds, paired
+# +0.56 +- 2.27: not separated, and the -80 goal met by 0.24; the network is PPO's at update
+# 244, +0.10 +- 0.34 from its last; results/ppo/README.md).
 _PPO = dict(algo="ppo", hidden=(64, 64), activation="tanh", lr=3e-4, checkpoint_every=10,
             sr_population=1000, sr_generations=20, sr_warm_population=500,
             sr_warm_generations=5, sr_tournament=20, sr_max_length=25, sr_parsimony=0.001,
@@ -546,7 +552,8 @@ PRESETS.update({
     "ppo-acrobot": dict(_PPO, env="Acrobot-v1", total_steps=1_000_000, n_envs=16, n_steps=256,
                         gae_lambda=0.94, gamma=0.99, n_epochs=4, ent_coef=0.0,
                         normalize_obs=True, normalize_reward=True, sr_start=60, sr_every=10,
-                        is_start=80, is_stop=200, is_data="states",
+                        is_start=80, is_stop=200, is_data="states", is_states=352,
+                        sr_warm_population=1000, sr_warm_generations=10,
                         sr_functions=("add", "sub", "mul", "div",
                                                                 "cos"),
                         sr_tune_validation_episodes=100,
