@@ -8,6 +8,7 @@ measured on a fresh block (env seeds 20000+i), so the choice does not flatter it
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from pathlib import Path
@@ -331,10 +332,8 @@ def build_report(exp_dir: Path, out: Path | None = None, episodes: int = 100,
                                                 for k, v in PAPER_TABLE2.items()},
         "invocations": invocations,
         "experiment_wall_seconds": float(sum(i.get("wall_seconds", 0.0) for i in invocations)),
-        "sr": {"backend": first["sr_backend"], "budget": first["sr_budget"],
-               "population": first["sr_population"], "generations": first["sr_generations"],
-               "warm_generations": first["sr_warm_generations"],
-               "warm_population": first.get("sr_warm_population")},
+        "sr": _sr_settings(first),
+        "sr_by_preset": {r["preset"]: _sr_settings(r["config"]) for r in runs},
         "fresh_episodes": episodes, "report_seconds": time.perf_counter() - t0}
     from sreinforce.experiments.run import git_commit, machine
     report["report_git_commit"], report["report_machine"] = git_commit(), machine()
@@ -362,6 +361,19 @@ def _pm(ms: dict[str, float] | None, digits: int = 2) -> str:
 
 def _pct(ms: dict[str, float] | None) -> str:
     return "-" if ms is None else f"{100 * ms['mean']:.1f}%"
+
+
+def _sr_settings(config: dict[str, Any]) -> dict[str, Any]:
+    return {"backend": config["sr_backend"], "budget": config["sr_budget"],
+            "population": config["sr_population"], "generations": config["sr_generations"],
+            "warm_generations": config["sr_warm_generations"],
+            "warm_population": config.get("sr_warm_population")}
+
+
+def _sr_text(sr: dict[str, Any]) -> str:
+    return (f"backend {sr['backend']}, budget {sr['budget']} (population {sr['population']}, "
+            f"{sr['generations']} generations per full fit, {sr['warm_generations']} "
+            f"generations x population {sr['warm_population']} per warm refit)")
 
 
 def render_markdown(report: dict[str, Any]) -> str:
@@ -449,11 +461,11 @@ def render_markdown(report: dict[str, Any]) -> str:
         lines.append(f"| {preset} | {span} | {p['run_seconds_total']:.0f} |")
     lines += ["", f"Total wall time of the experiment (all `sreinforce experiment` calls): "
               f"{report['experiment_wall_seconds']:.0f} s.", "", "## Provenance", ""]
-    sr = report["sr"]
-    lines.append(f"- SR: backend {sr['backend']}, budget {sr['budget']} (population "
-                 f"{sr['population']}, {sr['generations']} generations per full fit, "
-                 f"{sr['warm_generations']} generations x population "
-                 f"{sr['warm_population']} per warm refit)")
+    by_preset = report.get("sr_by_preset") or {}
+    if len({json.dumps(v, sort_keys=True) for v in by_preset.values()}) > 1:
+        lines += [f"- SR, {preset}: {_sr_text(sr)}" for preset, sr in sorted(by_preset.items())]
+    else:
+        lines.append(f"- SR: {_sr_text(report['sr'])}")
     for i, inv in enumerate(report["invocations"], 1):
         m = inv.get("machine", {})
         lines.append(f"- call {i}: `{' '.join(inv.get('command', []))}`; commit "
